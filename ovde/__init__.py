@@ -1,0 +1,18 @@
+"""ovde: noise-aware exploration for continuous control (OVD-Explorer and its baselines)."""
+
+from ovde.config import Config, ConfigError, OACConfig, OVDConfig, RNDConfig
+from ovde.registry import ALGORITHMS, AlgorithmSpec, get_algorithm
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ALGORITHMS",
+    "AlgorithmSpec",
+    "Config",
+    "ConfigError",
+    "OACConfig",
+    "OVDConfig",
+    "RNDConfig",
+    "get_algorithm",
+    "__version__",
+]

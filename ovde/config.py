@@ -1,0 +1,328 @@
+"""Frozen, documented configuration for one training run.
+
+Every field has the paper's value as its default (Table 4, Appendix D.2) or, where the paper
+is silent, the choice recorded in ``docs/decisions.md``. Configs are plain frozen dataclasses:
+``dataclasses.replace`` derives variants, ``to_dict``/``from_dict`` round-trip them through
+YAML, and ``with_overrides`` applies ``key=value`` strings such as ``ovd.explore_step=0.01``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
+
+ZPi = Literal["gaussian", "quantile"]
+OVDGradient = Literal["paper", "pdf", "full"]
+
+
+class ConfigError(ValueError):
+    """A setting has a value it cannot take; the message names the setting and the value."""
+
+
+def _check(cond: bool, name: str, value: Any, why: str) -> None:
+    if not cond:
+        raise ConfigError(f"{name}={value!r}: {why}")
+
+
+@dataclass(frozen=True)
+class OVDConfig:
+    """OVD-Explorer (Algorithm 1, Eqs. 10-17)."""
+
+    explore_step: float = 0.05
+    """alpha of Eq. 15/17: the step size of the behaviour-mean shift (Table 4). 0 gives pi_E = pi_T."""
+    beta: float = 3.2
+    """beta of Eqs. 11 and 13: how many epistemic standard deviations the bounds move (Table 4)."""
+    c: float = 0.5
+    """C of Eq. 9 and of m = log(Phi / C) + 1 (Table 4, "normalization factor")."""
+    z_pi: ZPi = "gaussian"
+    """Form of Z^pi: "gaussian" (Eq. 13, OVDE_G) or "quantile" (Eq. 14, OVDE_Q)."""
+    pessimistic: bool = True
+    """True: Z^pi is the pessimistic estimate of Eq. 13/14. False: its mean-based variant, the
+    OVDE(M) / "mean" ablation of Appendix E.4 and E.8."""
+    k_samples: int = 1
+    """K of Eq. 17. 1: z-bar is the mean of the optimistic distribution (Section 3.3). K > 1:
+    reparameterised samples mu_zbar + sigma_aleatoric * eps."""
+    ovd_gradient: OVDGradient = "paper"
+    """Which gradient shifts the mean: "paper" (Eq. 17, m * dz/da), "pdf" (Eq. 22-23, with the
+    pdf factor), "full" (autograd of the whole Eq. 9 objective, Z^pi also a function of a)."""
+    phi_min: float = 1e-6
+    """Phi is clamped to at least this before log(Phi / C) (numerical guard)."""
+    var_eps: float = 1e-6
+    """Added to variances before a square root or a division (numerical guard)."""
+
+    def validate(self) -> None:
+        _check(self.explore_step >= 0, "ovd.explore_step", self.explore_step, "must be >= 0")
+        _check(self.beta >= 0, "ovd.beta", self.beta, "must be >= 0")
+        _check(self.c > 0, "ovd.c", self.c, "must be > 0")
+        _check(self.z_pi in ("gaussian", "quantile"), "ovd.z_pi", self.z_pi,
+               "must be 'gaussian' or 'quantile'")
+        _check(self.ovd_gradient in ("paper", "pdf", "full"), "ovd.ovd_gradient",
+               self.ovd_gradient, "must be 'paper', 'pdf' or 'full'")
+        _check(self.k_samples >= 1, "ovd.k_samples", self.k_samples, "must be >= 1")
+        _check(0 < self.phi_min < 1, "ovd.phi_min", self.phi_min, "must be in (0, 1)")
+        _check(self.var_eps > 0, "ovd.var_eps", self.var_eps, "must be > 0")
+
+
+@dataclass(frozen=True)
+class OACConfig:
+    """Optimistic Actor-Critic shift (Ciosek et al. 2019); on DSAC it is DOAC (Appendix D.2)."""
+
+    beta_ub: float = 4.66
+    """beta_UB: Q_UB = mean + beta_UB * std over the critics' expected values (OAC's code)."""
+    delta: float = 23.53
+    """delta: the shift has Sigma^-1 norm sqrt(2 * delta) (OAC's code)."""
+
+    def validate(self) -> None:
+        _check(self.beta_ub >= 0, "oac.beta_ub", self.beta_ub, "must be >= 0")
+        _check(self.delta >= 0, "oac.delta", self.delta, "must be >= 0")
+
+
+@dataclass(frozen=True)
+class RNDConfig:
+    """Random network distillation bonus (DSAC+RND, Appendix E.9)."""
+
+    intrinsic_coef: float = 0.1
+    """Weight of the normalised intrinsic reward added to the extrinsic reward."""
+    hidden_sizes: tuple[int, ...] = (256, 256)
+    """Hidden layers of the target and predictor networks."""
+    embedding_dim: int = 64
+    """Output size of the target and predictor networks."""
+    lr: float = 3e-4
+    """Adam learning rate of the predictor."""
+
+    def validate(self) -> None:
+        _check(self.intrinsic_coef >= 0, "rnd.intrinsic_coef", self.intrinsic_coef,
+               "must be >= 0")
+        _check(self.embedding_dim >= 1, "rnd.embedding_dim", self.embedding_dim, "must be >= 1")
+        _check(self.lr > 0, "rnd.lr", self.lr, "must be > 0")
+        _check(all(h >= 1 for h in self.hidden_sizes), "rnd.hidden_sizes", self.hidden_sizes,
+               "every layer needs >= 1 unit")
+
+
+@dataclass(frozen=True)
+class Config:
+    """One training run: algorithm, environment, learner, explorer and loop settings."""
+
+    algo: str = "ovde_g"
+    """Algorithm name from ``ovde.ALGORITHMS``: sac, dsac, doac, ovde_g, ovde_q, ovde_g_mean,
+    ovde_q_mean, dsac_rnd."""
+    env_id: str = "Pendulum-v1"
+    """A Gymnasium id with a Box action space, e.g. ovde/GridChaos-v0 or Hopper-v5."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments for ``gymnasium.make`` (e.g. {"noise": "A"} for GridChaos)."""
+    seed: int = 0
+    """Seeds torch, the replay sampler, the action noise and the training and evaluation envs."""
+    total_steps: int = 100_000
+    """Environment steps of training."""
+    steps_per_epoch: int = 1000
+    """Env steps between evaluations (Table 4: 1000 MuJoCo, 100 other tasks)."""
+    learning_starts: int = 1000
+    """Uniform random actions for this many first steps, and no update before it."""
+    updates_per_step: int = 1
+    """Gradient updates per env step once learning has started."""
+    buffer_size: int = 1_000_000
+    """Replay capacity (Table 4: 1e6 MuJoCo, 1e5 other tasks)."""
+    batch_size: int = 256
+    """Minibatch size (Table 4)."""
+    gamma: float = 0.99
+    """Discount (Table 4)."""
+    tau: float = 5e-3
+    """Polyak coefficient of the target critics and the target policy (Table 4)."""
+    lr: float = 3e-4
+    """Adam learning rate of actor, critics and temperature (Table 4)."""
+    hidden_sizes: tuple[int, ...] = (256, 256)
+    """Hidden layers of the actor and of each critic."""
+    n_critics: int = 2
+    """Ensemble size E (the paper uses 2: clipped double-Q and Eqs. 11-14)."""
+    n_quantiles: int = 20
+    """N, quantiles per critic (Table 4). Fixed midpoints tau_i = (2i - 1) / (2N)."""
+    kappa: float = 1.0
+    """Threshold of the quantile Huber loss (Eq. 2)."""
+    entropy_coef: float | str = "auto"
+    """"auto": tuned to ``target_entropy`` (SAC v2); a float: a fixed temperature."""
+    init_entropy_coef: float = 1.0
+    """Starting temperature when ``entropy_coef="auto"``."""
+    target_entropy: float | str = "auto"
+    """"auto" means -|A|; a float sets it."""
+    target_policy: bool = True
+    """DSAC's Polyak-averaged target policy (Algorithm 2, line 19) samples a' in the target; False
+    uses the online policy as SAC does."""
+    eval_episodes: int = 5
+    """Deterministic (tanh(mu_T)) evaluation episodes per epoch on a separately seeded env."""
+    device: str = "cpu"
+    """"cpu" or "cuda"."""
+    torch_threads: int = 0
+    """torch.set_num_threads; 0 leaves torch's default."""
+    ovd: OVDConfig = field(default_factory=OVDConfig)
+    oac: OACConfig = field(default_factory=OACConfig)
+    rnd: RNDConfig = field(default_factory=RNDConfig)
+
+    def validate(self) -> Config:
+        """Raise ConfigError naming the first bad setting; return self when all are good."""
+        from ovde.registry import ALGORITHMS
+
+        _check(self.algo in ALGORITHMS, "algo", self.algo,
+               f"unknown algorithm; choose one of {', '.join(sorted(ALGORITHMS))}")
+        _check(self.total_steps > 0, "total_steps", self.total_steps, "must be > 0")
+        _check(self.steps_per_epoch > 0, "steps_per_epoch", self.steps_per_epoch, "must be > 0")
+        _check(self.learning_starts >= 0, "learning_starts", self.learning_starts,
+               "must be >= 0")
+        _check(self.updates_per_step >= 0, "updates_per_step", self.updates_per_step,
+               "must be >= 0")
+        _check(self.buffer_size > 0, "buffer_size", self.buffer_size, "must be > 0")
+        _check(self.batch_size > 0, "batch_size", self.batch_size, "must be > 0")
+        _check(0 <= self.gamma <= 1, "gamma", self.gamma, "must be in [0, 1]")
+        _check(0 < self.tau <= 1, "tau", self.tau, "must be in (0, 1]")
+        _check(self.lr > 0, "lr", self.lr, "must be > 0")
+        _check(len(self.hidden_sizes) >= 1 and all(h >= 1 for h in self.hidden_sizes),
+               "hidden_sizes", self.hidden_sizes, "need >= 1 layer of >= 1 unit")
+        _check(self.n_critics >= 2, "n_critics", self.n_critics, "must be >= 2")
+        _check(self.n_quantiles >= 2, "n_quantiles", self.n_quantiles, "must be >= 2")
+        _check(self.kappa > 0, "kappa", self.kappa, "must be > 0")
+        if isinstance(self.entropy_coef, str):
+            _check(self.entropy_coef == "auto", "entropy_coef", self.entropy_coef,
+                   "must be 'auto' or a number >= 0")
+        else:
+            _check(self.entropy_coef >= 0, "entropy_coef", self.entropy_coef, "must be >= 0")
+        _check(self.init_entropy_coef > 0, "init_entropy_coef", self.init_entropy_coef,
+               "must be > 0")
+        if isinstance(self.target_entropy, str):
+            _check(self.target_entropy == "auto", "target_entropy", self.target_entropy,
+                   "must be 'auto' or a number")
+        _check(self.eval_episodes >= 0, "eval_episodes", self.eval_episodes, "must be >= 0")
+        _check(self.device == "cpu" or self.device.startswith("cuda"), "device", self.device,
+               "must be 'cpu' or 'cuda'")
+        _check(self.torch_threads >= 0, "torch_threads", self.torch_threads, "must be >= 0")
+        self.ovd.validate()
+        self.oac.validate()
+        self.rnd.validate()
+        return self
+
+    # -- serialisation -------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        return _tuples_to_lists(out)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Config:
+        return _from_dict(cls, data, prefix="")
+
+    def with_overrides(self, overrides: dict[str, Any] | list[str]) -> Config:
+        """Apply ``{"ovd.beta": 1.0}`` or ``["ovd.beta=1.0"]``; values parsed as YAML scalars.
+
+        Unknown keys and values of the wrong type raise ConfigError naming the key.
+        """
+        if isinstance(overrides, list):
+            parsed: dict[str, Any] = {}
+            for item in overrides:
+                if "=" not in item:
+                    raise ConfigError(f"--set {item!r}: expected key=value")
+                key, raw = item.split("=", 1)
+                parsed[key.strip()] = _parse_scalar(raw)
+            overrides = parsed
+        data = self.to_dict()
+        for key, value in overrides.items():
+            node = data
+            parts = key.split(".")
+            for p in parts[:-1]:
+                if p not in node or not isinstance(node[p], dict) or p == "env_kwargs":
+                    if p == "env_kwargs" and isinstance(node.get(p), dict):
+                        node = node[p]
+                        continue
+                    raise ConfigError(f"{key}={value!r}: unknown setting {key!r}")
+                node = node[p]
+            last = parts[-1]
+            in_env_kwargs = len(parts) > 1 and parts[0] == "env_kwargs"
+            if not in_env_kwargs and last not in node:
+                raise ConfigError(f"{key}={value!r}: unknown setting {key!r}; see docs/config.md")
+            node[last] = value
+        return Config.from_dict(data)
+
+
+def _tuples_to_lists(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _tuples_to_lists(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_tuples_to_lists(v) for v in obj]
+    return obj
+
+
+def _parse_scalar(raw: str) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(raw)
+    except yaml.YAMLError:
+        return raw
+
+
+_NESTED = {"ovd": OVDConfig, "oac": OACConfig, "rnd": RNDConfig}
+
+
+def _coerce(name: str, typ: Any, value: Any) -> Any:
+    """Convert ``value`` to the field's declared type or raise ConfigError naming the field."""
+    t = str(typ)
+    bad = ConfigError(f"{name}={value!r}: expected {t}")
+    if t == "bool":
+        if isinstance(value, bool):
+            return value
+        raise bad
+    if t == "int":
+        if isinstance(value, bool):
+            raise bad
+        if isinstance(value, int):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise bad
+    if t == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        v = float(value)
+        if not math.isfinite(v):
+            raise ConfigError(f"{name}={value!r}: must be finite")
+        return v
+    if t == "str" or t.startswith("ZPi") or t.startswith("OVDGradient"):
+        if isinstance(value, str):
+            return value
+        raise bad
+    if t == "float | str":
+        if isinstance(value, str):
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad
+        return float(value)
+    if t.startswith("tuple[int"):
+        if isinstance(value, int) and not isinstance(value, bool):
+            return (value,)
+        if isinstance(value, (list, tuple)) and all(
+            isinstance(v, int) and not isinstance(v, bool) for v in value
+        ):
+            return tuple(value)
+        raise bad
+    if t.startswith("dict"):
+        if isinstance(value, dict):
+            return dict(value)
+        raise bad
+    return value
+
+
+def _from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'}={data!r}: expected a mapping")
+    known = {f.name: f for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            raise ConfigError(f"{prefix}{key}={data[key]!r}: unknown setting {prefix}{key!r}")
+    kwargs: dict[str, Any] = {}
+    for name, f in known.items():
+        if name not in data:
+            continue
+        value = data[name]
+        if cls is Config and name in _NESTED:
+            kwargs[name] = _from_dict(_NESTED[name], value, prefix=f"{name}.")
+        else:
+            kwargs[name] = _coerce(prefix + name, f.type, value)
+    return cls(**kwargs)
