@@ -1,0 +1,144 @@
+"""OVD-Explorer (Algorithm 1, Eqs. 10-17): shift the behaviour mean along the gradient of
+the exploration objective of Eq. 9, evaluated at the target policy's mean.
+
+The math lives in ``ovde/ovd.py``; this module evaluates the critic once at the squashed mean,
+takes one ``torch.autograd.grad`` with respect to the pre-tanh mean only, and returns
+mu_E = mu_T + explore_step * g (Eq. 17). Sigma_E = Sigma_T (Eq. 16) is the caller's: sample
+``tanh(mu_E + std * eps) * action_scale + action_bias``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from ovde.config import OVDConfig
+from ovde.explorers.base import (
+    ActionShiftExplorer,
+    CriticFn,
+    ExploreOutput,
+    check_policy_inputs,
+    check_quantiles,
+    squash,
+)
+from ovde.ovd import ovd_surrogate, ovd_terms
+
+DIAGNOSTICS = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "shift_norm")
+"""Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
+
+
+def _grad_wrt(scalar: Tensor, u: Tensor) -> Tensor:
+    """d scalar / d u, zeros where the scalar does not depend on u (a critic that ignores the
+    action). Only ``u`` is an input: nothing accumulates in any parameter's ``.grad``."""
+    if not scalar.requires_grad:
+        return torch.zeros_like(u)
+    (g,) = torch.autograd.grad(scalar, u, allow_unused=True)
+    return torch.zeros_like(u) if g is None else g
+
+
+def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: CriticFn,
+                   config: OVDConfig, *, action_scale: float | Tensor = 1.0,
+                   action_bias: float | Tensor = 0.0,
+                   generator: torch.Generator | None = None) -> ExploreOutput:
+    """Algorithm 1: the OVD-Explorer behaviour mean mu_E for a batch of states.
+
+    The critic is evaluated at a = tanh(u) * action_scale + action_bias with u the pre-tanh
+    mean mu_T; the gradient is taken w.r.t. u (through the tanh and the scaling), and
+    mu_E = u + explore_step * (1/K) sum_k g_k with g_k chosen by ``config.ovd_gradient``:
+
+    * "paper": m_k * d z_bar_k / du (Eq. 15; Eq. 17 for K = 1), m_k held constant;
+    * "pdf": phi_{Z^pi}(z_bar_k) * m_k * d z_bar_k / du (Eqs. 22-23), Z^pi held fixed;
+    * "full": d/du [Phi_{Z^pi(u)}(z_bar_k(u)) log(Phi / C)], everything a function of u.
+
+    K = 1: z_bar = mu_Zbar (Section 3.3). K > 1: z_bar_k = mu_Zbar + sigma_ale * eps_k with
+    eps = torch.randn((B, K), generator=generator, dtype=u.dtype, device=generator.device).
+
+    The critic must treat the states of a batch independently (no batch norm across states):
+    the per-state gradients come from one autograd.grad of a sum over states.
+
+    Args:
+        obs: [B, O]. pre_tanh_mean: [B, A] mu_T. std: [B, A] sigma_T (only shape-checked here).
+        critic: any ``(obs [B, O], action [B, A]) -> quantiles [B, E, N]``.
+        config: an OVDConfig (validated here).
+        action_scale, action_bias: floats or [A] tensors mapping tanh's (-1, 1) to the actions.
+        generator: required when config.k_samples > 1.
+
+    Returns:
+        ExploreOutput with mean [B, A] (detached) and diagnostics sigma_epistemic,
+        sigma_aleatoric, phi, m (these two averaged over the K samples) and shift_norm
+        (||mu_E - mu_T||_2), each [B] and detached. With explore_step == 0 the critic is not
+        called, mean is exactly mu_T and diagnostics is empty.
+
+    Raises:
+        ValueError: wrong shapes (printed), or k_samples > 1 without a generator.
+        ConfigError: a bad config value.
+    """
+    config.validate()
+    check_policy_inputs(obs, pre_tanh_mean, std)
+    mu_t = pre_tanh_mean.detach()
+    if config.explore_step == 0:
+        return ExploreOutput(mean=mu_t, diagnostics={})
+    if config.k_samples > 1 and generator is None:
+        raise ValueError(f"ovd.k_samples={config.k_samples} needs an explicit torch.Generator")
+    batch = obs.shape[0]
+    # inference_mode(False) + enable_grad: the loop may call us under no_grad/inference_mode.
+    with torch.inference_mode(False), torch.enable_grad():
+        u = mu_t.clone().requires_grad_(True)
+        obs_in = obs.detach().clone() if obs.is_inference() else obs.detach()
+        quantiles = critic(obs_in, squash(u, action_scale, action_bias))
+        check_quantiles(quantiles, batch)
+        noise = None
+        if config.k_samples > 1:
+            assert generator is not None
+            noise = torch.randn((batch, config.k_samples), generator=generator, dtype=u.dtype,
+                                device=generator.device).to(u.device)
+        terms = ovd_terms(quantiles, noise, beta=config.beta, c=config.c, z_pi=config.z_pi,
+                          pessimistic=config.pessimistic, phi_min=config.phi_min,
+                          var_eps=config.var_eps)
+        g = _grad_wrt(ovd_surrogate(terms, config.ovd_gradient).sum(), u)
+        mean = u.detach() + config.explore_step * g
+    diagnostics = {
+        "sigma_epistemic": terms.sigma_epistemic.detach(),
+        "sigma_aleatoric": terms.sigma_aleatoric.detach(),
+        "phi": terms.phi.detach().mean(dim=-1),
+        "m": terms.m.detach().mean(dim=-1),
+        "shift_norm": (mean - u.detach()).norm(dim=-1),
+    }
+    return ExploreOutput(mean=mean, diagnostics=diagnostics)
+
+
+class OVDExplorer(ActionShiftExplorer):
+    """OVD-Explorer bound to its config, the action scaling and a generator for K > 1.
+
+    ``state_dict`` holds the generator's state so that a resumed run draws the same z-bar
+    samples.
+    """
+
+    name = "ovd"
+
+    def __init__(self, config: OVDConfig | None = None, *,
+                 action_scale: float | Tensor = 1.0, action_bias: float | Tensor = 0.0,
+                 generator: torch.Generator | None = None, seed: int = 0) -> None:
+        self.config = config if config is not None else OVDConfig()
+        self.config.validate()
+        self.action_scale = action_scale
+        self.action_bias = action_bias
+        if generator is None:
+            generator = torch.Generator()
+            generator.manual_seed(seed)
+        self.generator = generator
+
+    def behaviour_mean(self, obs: Tensor, pre_tanh_mean: Tensor, std: Tensor,
+                       critic: CriticFn) -> ExploreOutput:
+        return behaviour_mean(obs, pre_tanh_mean, std, critic, self.config,
+                              action_scale=self.action_scale, action_bias=self.action_bias,
+                              generator=self.generator)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if "generator" in state:
+            self.generator.set_state(state["generator"])

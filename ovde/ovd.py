@@ -1,0 +1,314 @@
+"""Pure math of OVD-Explorer (Eqs. 9-17, 22-23) and of OAC's shift (DOAC, Appendix D.2).
+
+Every function takes tensors and returns tensors: no state, no modules, no optimiser, no global
+randomness. Shapes use B (states), E (critics), N (quantiles per critic), K (z-bar samples per
+state) and A (action dimensions). The explorers in ``ovde/explorers/ovd.py`` and
+``ovde/explorers/oac.py`` only wire these functions to a critic and take one gradient.
+
+Conventions fixed here (docs/explorers.md gives the reasons):
+
+* Variances are population variances (divide by E and by N, not E - 1 or N - 1). For E = 2 the
+  epistemic standard deviation of one quantile is then |Z_i1 - Z_i2| / 2, the same convention
+  as OAC's std over its two critics.
+* Standard deviations are ``sqrt(var + var_eps)``: smooth everywhere, >= sqrt(var_eps), and with
+  a finite gradient at var = 0 (identical critics, a scalar critic with N = 1).
+* The quantile Z^pi (Eq. 14) has a piecewise-linear CDF through (z_(i), tau_i), tau_i =
+  (2i - 1) / (2N), extended linearly to 0 and 1 half a spacing outside the end atoms.
+* The Eq. 9 objective is returned without its constant factor 1 / C, so that its derivative
+  with respect to Phi is exactly m = log(Phi / C) + 1 of Eq. 15.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+from torch import Tensor
+
+_SQRT2 = math.sqrt(2.0)
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+OAC_NORM_EPS = 1e-6
+"""Added to ||g||_Sigma before dividing by it in OAC's shift (the value in OAC's code); with
+g = 0 the shift is 0 instead of NaN."""
+
+
+# -- Eqs. 11-12: moments of the ensemble of quantile critics -----------------------------------
+class Moments(NamedTuple):
+    mu: Tensor
+    """[B] Eq. 11: mean over critics and quantiles, the Q estimate."""
+    sigma_epistemic: Tensor
+    """[B] Eq. 11: sqrt(mean_i var_k Z_ik + var_eps)."""
+    sigma_aleatoric: Tensor
+    """[B] Eq. 12: sqrt(var_i mean_k Z_ik + var_eps)."""
+
+
+def quantile_moments(quantiles: Tensor, var_eps: float) -> Moments:
+    """Eqs. 11-12: mu, sigma_epistemic and sigma_aleatoric of an ensemble of quantile critics.
+
+    mu = mean_i mean_k Z_ik;  sigma_epi^2 = mean_i var_k Z_ik;  sigma_ale^2 = var_i mean_k Z_ik,
+    with population variances (1/E over critics k, 1/N over quantiles i) and standard
+    deviations sqrt(var + var_eps).
+
+    Args:
+        quantiles: [B, E, N] quantile values Z_ik (k the critic, i the quantile).
+        var_eps: > 0, added to each variance before the square root.
+
+    Returns:
+        Moments(mu [B], sigma_epistemic [B], sigma_aleatoric [B]).
+    """
+    if quantiles.dim() != 3:
+        raise ValueError(f"quantiles must be [B, E, N]; got {tuple(quantiles.shape)}")
+    mean_over_critics = quantiles.mean(dim=1)  # [B, N]: mean_k Z_ik
+    mu = mean_over_critics.mean(dim=-1)
+    var_epi = quantiles.var(dim=1, correction=0).mean(dim=-1)
+    var_ale = mean_over_critics.var(dim=-1, correction=0)
+    return Moments(mu, torch.sqrt(var_epi + var_eps), torch.sqrt(var_ale + var_eps))
+
+
+# -- Eqs. 10-11: the optimistic value distribution Z-bar ---------------------------------------
+def optimistic_mean(mu: Tensor, sigma_epistemic: Tensor, beta: float) -> Tensor:
+    """Eq. 11: mu_Zbar = mu + beta * sigma_epistemic. Z-bar ~ N(mu_Zbar, sigma_aleatoric^2)
+    (Eq. 10). Shapes: [B] -> [B]."""
+    return mu + beta * sigma_epistemic
+
+
+def z_bar_samples(mu_zbar: Tensor, sigma_aleatoric: Tensor, noise: Tensor | None) -> Tensor:
+    """z-bar of Eq. 15/17: K samples of Z-bar per state.
+
+    ``noise is None`` (K = 1): z-bar is the mean mu_Zbar (the choice of Section 3.3).
+    Otherwise the reparameterised samples z_k = mu_Zbar + sigma_aleatoric * noise_k, so that
+    d z_k / da also flows through sigma_aleatoric.
+
+    Args:
+        mu_zbar: [B]; sigma_aleatoric: [B]; noise: [B, K] standard-normal draws, or None.
+
+    Returns:
+        [B, K] (K = 1 when noise is None).
+    """
+    if noise is None:
+        return mu_zbar.unsqueeze(-1)
+    if noise.dim() != 2 or noise.shape[0] != mu_zbar.shape[0]:
+        raise ValueError(f"noise must be [B={mu_zbar.shape[0]}, K]; got {tuple(noise.shape)}")
+    return mu_zbar.unsqueeze(-1) + sigma_aleatoric.unsqueeze(-1) * noise
+
+
+# -- Eqs. 13-14: the value distribution Z^pi of the policy --------------------------------------
+def gaussian_zpi_mean(mu: Tensor, sigma_epistemic: Tensor, beta: float,
+                      pessimistic: bool = True) -> Tensor:
+    """Eq. 13: the mean of the Gaussian Z^pi ~ N(mu_Zpi, sigma_aleatoric^2).
+
+    pessimistic=True: mu - beta * sigma_epistemic (Eq. 13). False: mu, the OVDE(M) /
+    OVDE_G(mean) variant of Appendix E.4 and E.8. Shapes: [B] -> [B].
+    """
+    return mu - beta * sigma_epistemic if pessimistic else mu
+
+
+def quantile_zpi_atoms(quantiles: Tensor, pessimistic: bool = True) -> Tensor:
+    """Eq. 14: the atoms of the uniform Z^pi over N values.
+
+    pessimistic=True: z_i = min_k Z_ik (Eq. 14). False: z_i = mean_k Z_ik, the OVDE_Q(mean)
+    variant of Appendix E.8. Shapes: [B, E, N] -> [B, N].
+    """
+    return quantiles.min(dim=1).values if pessimistic else quantiles.mean(dim=1)
+
+
+# -- CDFs and pdfs of Z^pi ----------------------------------------------------------------------
+def gaussian_cdf(x: Tensor, mean: Tensor, std: Tensor) -> Tensor:
+    """Phi of N(mean, std^2) at x: 0.5 * (1 + erf((x - mean) / (std * sqrt 2))). Broadcasts."""
+    return 0.5 * (1.0 + torch.erf((x - mean) / (std * _SQRT2)))
+
+
+def gaussian_pdf(x: Tensor, mean: Tensor, std: Tensor) -> Tensor:
+    """phi of N(mean, std^2) at x, the slope of ``gaussian_cdf`` in x. Broadcasts."""
+    t = (x - mean) / std
+    return torch.exp(-0.5 * t * t) * _INV_SQRT_2PI / std
+
+
+def _quantile_cdf_knots(atoms: Tensor, min_spacing: float) -> tuple[Tensor, Tensor, Tensor]:
+    """Left knots [B, N+1], widths [B, N+1] and masses [N+1] of the piecewise-linear CDF."""
+    n = atoms.shape[-1]
+    z = torch.sort(atoms, dim=-1).values  # differentiable: the gradient follows the permutation
+    if n >= 2:
+        lo_gap = z[:, 1:2] - z[:, 0:1]
+        hi_gap = z[:, -1:] - z[:, -2:-1]
+    else:
+        lo_gap = hi_gap = torch.zeros_like(z)
+    knots = torch.cat([z[:, :1] - 0.5 * lo_gap, z, z[:, -1:] + 0.5 * hi_gap], dim=-1)  # [B, N+2]
+    widths = (knots[:, 1:] - knots[:, :-1]).clamp_min(min_spacing)
+    # CDF values at the knots: 0, tau_1, ..., tau_N, 1 with tau_i = (2i - 1) / (2N); the mass of
+    # each segment is their difference: 1/(2N), 1/N, ..., 1/N, 1/(2N).
+    mass = torch.full((n + 1,), 1.0 / n, dtype=atoms.dtype, device=atoms.device)
+    mass[0] = mass[-1] = 0.5 / n
+    return knots[:, :-1], widths, mass
+
+
+def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
+    """Phi of the quantile Z^pi (Eq. 14) made continuous: piecewise-linear interpolation.
+
+    With sorted atoms z_(1) <= ... <= z_(N) and tau_i = (2i - 1) / (2N), Phi(z_(i)) = tau_i and
+    Phi is linear between neighbouring atoms. Below z_(1) the first segment's slope continues
+    down to Phi = 0 at z_(1) - (z_(2) - z_(1)) / 2; above z_(N) the last one continues up to
+    Phi = 1 at z_(N) + (z_(N) - z_(N-1)) / 2; Phi is 0 and 1 beyond. This is the CDF of a
+    proper distribution (density 1/(N * spacing) on each segment, total mass 1), continuous,
+    and differentiable almost everywhere in x and in every atom. Segments narrower than
+    ``min_spacing`` (tied atoms) are widened to it, which keeps Phi monotone and the slope
+    finite.
+
+    Computed as a sum of clamped ramps, Phi(x) = sum_j mass_j * clamp((x - l_j) / w_j, 0, 1),
+    over the N + 1 segments j with left knot l_j, width w_j and mass 1/N (1/(2N) at the ends).
+
+    Args:
+        x: [B, K] points. atoms: [B, N] (any order). min_spacing: > 0.
+
+    Returns:
+        [B, K] values in [0, 1].
+    """
+    left, widths, mass = _quantile_cdf_knots(atoms, min_spacing)
+    ramp = ((x.unsqueeze(-1) - left.unsqueeze(1)) / widths.unsqueeze(1)).clamp(0.0, 1.0)
+    return (ramp * mass).sum(dim=-1)
+
+
+def quantile_pdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
+    """The slope of ``quantile_cdf`` in x: mass_j / w_j on the segment j that holds x, 0 outside
+    the support. Shapes as ``quantile_cdf``: x [B, K], atoms [B, N] -> [B, K]."""
+    left, widths, mass = _quantile_cdf_knots(atoms, min_spacing)
+    d = x.unsqueeze(-1) - left.unsqueeze(1)  # [B, K, N+1]
+    inside = (d >= 0) & (d < widths.unsqueeze(1))
+    return (inside.to(x.dtype) * mass / widths.unsqueeze(1)).sum(dim=-1)
+
+
+# -- Eqs. 9, 15, 23: the objective and its multipliers ------------------------------------------
+def exploration_multiplier(phi: Tensor, c: float, phi_min: float) -> Tensor:
+    """Eq. 15: m = log(max(Phi, phi_min) / C) + 1. Elementwise.
+
+    m < 0 when Phi < C / e; the paper's formula is kept (the shift then points away from higher
+    z-bar). m is d/dPhi of the Eq. 9 objective Phi * log(Phi / C).
+    """
+    return torch.log(phi.clamp_min(phi_min) / c) + 1.0
+
+
+def exploration_objective(phi: Tensor, c: float, phi_min: float) -> Tensor:
+    """Eq. 9 per state and z-bar sample, without the constant 1 / C: Phi * log(Phi / C), with
+    Phi clamped to >= phi_min first. Its derivative in Phi is ``exploration_multiplier`` wherever
+    Phi > phi_min (and 0 below it). Elementwise."""
+    p = phi.clamp_min(phi_min)
+    return p * torch.log(p / c)
+
+
+class OVDTerms(NamedTuple):
+    """Every quantity of Algorithm 1 for a batch of states."""
+
+    mu: Tensor
+    """[B] Eq. 11."""
+    sigma_epistemic: Tensor
+    """[B] Eq. 11."""
+    sigma_aleatoric: Tensor
+    """[B] Eq. 12."""
+    z_bar: Tensor
+    """[B, K] samples (or the mean) of Z-bar, Eqs. 10-11."""
+    phi: Tensor
+    """[B, K] Phi_{Z^pi}(z_bar), Eq. 13 or 14."""
+    pdf: Tensor
+    """[B, K] phi_{Z^pi}(z_bar), the pdf factor of Eq. 23."""
+    m: Tensor
+    """[B, K] Eq. 15."""
+    objective: Tensor
+    """[B, K] Eq. 9 without 1 / C."""
+
+
+def ovd_terms(quantiles: Tensor, noise: Tensor | None, *, beta: float, c: float,
+              z_pi: str = "gaussian", pessimistic: bool = True, phi_min: float = 1e-6,
+              var_eps: float = 1e-6) -> OVDTerms:
+    """Algorithm 1, lines 2-3 and the pieces of line 4, at one action per state.
+
+    Args:
+        quantiles: [B, E, N] the critics' quantiles at the action.
+        noise: [B, K] standard-normal draws for K > 1 z-bar samples, or None for K = 1.
+        beta, c, z_pi, pessimistic, phi_min, var_eps: as in ``OVDConfig``. The quantile CDF's
+            minimum segment width is sqrt(var_eps), the same floor as the standard deviations.
+
+    Returns:
+        OVDTerms; everything is differentiable w.r.t. ``quantiles``.
+    """
+    mom = quantile_moments(quantiles, var_eps)
+    z_bar = z_bar_samples(optimistic_mean(mom.mu, mom.sigma_epistemic, beta),
+                          mom.sigma_aleatoric, noise)
+    if z_pi == "gaussian":
+        mean = gaussian_zpi_mean(mom.mu, mom.sigma_epistemic, beta, pessimistic).unsqueeze(-1)
+        std = mom.sigma_aleatoric.unsqueeze(-1)
+        phi, pdf = gaussian_cdf(z_bar, mean, std), gaussian_pdf(z_bar, mean, std)
+    elif z_pi == "quantile":
+        atoms = quantile_zpi_atoms(quantiles, pessimistic)
+        spacing = math.sqrt(var_eps)
+        phi = quantile_cdf(z_bar, atoms, spacing)
+        pdf = quantile_pdf(z_bar, atoms, spacing)
+    else:
+        raise ValueError(f"z_pi={z_pi!r}: must be 'gaussian' or 'quantile'")
+    return OVDTerms(mom.mu, mom.sigma_epistemic, mom.sigma_aleatoric, z_bar, phi, pdf,
+                    exploration_multiplier(phi, c, phi_min),
+                    exploration_objective(phi, c, phi_min))
+
+
+def ovd_surrogate(terms: OVDTerms, ovd_gradient: str) -> Tensor:
+    """[B] a scalar per state whose gradient w.r.t. the action is the mean-shift direction g.
+
+    * "paper" (Eq. 15/17): mean_k stop_grad(m_k) * z_bar_k, so g = mean_k m_k dz_bar_k/da.
+      For K = 1 this is exactly Eq. 17; for K > 1 m sits inside the expectation (Eq. 15).
+    * "pdf" (Eqs. 22-23): mean_k stop_grad(pdf_k * m_k) * z_bar_k, so g = mean_k m-hat_k
+      dz_bar_k/da with Z^pi held fixed.
+    * "full": mean_k of the Eq. 9 objective Phi_{Z^pi(a)}(z_bar_k(a)) log(Phi / C); its
+      gradient also flows through Z^pi's dependence on the action.
+    """
+    if ovd_gradient == "paper":
+        return (terms.m.detach() * terms.z_bar).mean(dim=-1)
+    if ovd_gradient == "pdf":
+        return ((terms.pdf * terms.m).detach() * terms.z_bar).mean(dim=-1)
+    if ovd_gradient == "full":
+        return terms.objective.mean(dim=-1)
+    raise ValueError(f"ovd_gradient={ovd_gradient!r}: must be 'paper', 'pdf' or 'full'")
+
+
+# -- OAC / DOAC ---------------------------------------------------------------------------------
+def _safe_sqrt(x: Tensor) -> Tensor:
+    """sqrt(x) for x >= 0 with gradient 0 (not inf or NaN) at x = 0."""
+    positive = x > 0
+    return torch.where(positive, torch.sqrt(torch.where(positive, x, torch.ones_like(x))),
+                       torch.zeros_like(x))
+
+
+def oac_upper_bound(quantiles: Tensor, beta_ub: float) -> tuple[Tensor, Tensor]:
+    """OAC's Q_UB on quantile critics (DOAC): Q_k = mean_i Z_ik; Q_UB = mean_k Q_k + beta_UB *
+    std_k Q_k with the population std (|Q_1 - Q_2| / 2 for E = 2, exactly as OAC's code, also
+    in its gradient, which is 0 where the critics agree).
+
+    Args:
+        quantiles: [B, E, N].
+
+    Returns:
+        (q_ub [B], sigma_q [B]) with sigma_q the std over the critics' expected values.
+    """
+    q = quantiles.mean(dim=-1)  # [B, E]
+    sigma_q = _safe_sqrt(q.var(dim=-1, correction=0))
+    return q.mean(dim=-1) + beta_ub * sigma_q, sigma_q
+
+
+def oac_shift(grad: Tensor, std: Tensor, delta: float, eps: float = OAC_NORM_EPS) -> Tensor:
+    """OAC's mean shift: sqrt(2 delta) * Sigma g / (||g||_Sigma + eps), Sigma = diag(std^2),
+    ||g||_Sigma = sqrt(g^T Sigma g) (Ciosek et al. 2019; OAC's code adds eps to the norm).
+
+    The shift is the maximiser of g^T shift subject to shift^T Sigma^-1 shift <= 2 delta, so
+    its Sigma^-1 norm is sqrt(2 delta) (times ||g||_Sigma / (||g||_Sigma + eps)).
+
+    Args:
+        grad: [B, A] dQ_UB/du. std: [B, A] the policy's std. delta: >= 0.
+
+    Returns:
+        [B, A] the shift of the pre-tanh mean.
+    """
+    if grad.shape != std.shape:
+        raise ValueError(f"grad and std must match; got {tuple(grad.shape)}, {tuple(std.shape)}")
+    sigma = std * std
+    norm = torch.sqrt((grad * grad * sigma).sum(dim=-1, keepdim=True)) + eps
+    return math.sqrt(2.0 * delta) * sigma * grad / norm
