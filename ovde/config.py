@@ -31,7 +31,7 @@ class OVDConfig:
     """OVD-Explorer (Algorithm 1, Eqs. 10-17)."""
 
     explore_step: float = 0.05
-    """alpha of Eq. 15/17: the step size of the behaviour-mean shift (Table 4). 0 gives pi_E = pi_T."""
+    """alpha of Eq. 15/17: step size of the behaviour-mean shift (Table 4); 0 gives pi_E = pi_T."""
     beta: float = 3.2
     """beta of Eqs. 11 and 13: how many epistemic standard deviations the bounds move (Table 4)."""
     c: float = 0.5

@@ -1,0 +1,138 @@
+"""Networks: an ensemble MLP evaluated in one batched call, the tanh-Gaussian actor, critics.
+
+Both critics of a learner live in one module whose weights are shaped [E, in, out]; a forward
+pass is one ``torch.baddbmm`` per layer for the whole ensemble instead of a Python loop over
+modules (DESIGN.md section 8). The same module with E = 1 is the actor's trunk.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor, nn
+
+LOG_STD_MIN = -20.0
+LOG_STD_MAX = 2.0
+
+
+class EnsembleMLP(nn.Module):
+    """E independent MLPs ``in_dim -> hidden... -> out_dim`` with ReLU, weights [E, in, out].
+
+    ``forward(x)`` takes x [B, in] (shared by all members) or [E, B, in] and returns
+    [E, B, out]. ``forward(x, params=...)`` evaluates with other weights of the same shapes,
+    e.g. detached ones, so that a loss can differentiate w.r.t. the input without building
+    gradients for the weights (used by the actor loss).
+    """
+
+    def __init__(self, n_members: int, in_dim: int, hidden_sizes: tuple[int, ...], out_dim: int,
+                 generator: torch.Generator | None = None) -> None:
+        super().__init__()
+        if n_members < 1 or in_dim < 1 or out_dim < 1:
+            raise ValueError(
+                f"EnsembleMLP needs n_members, in_dim, out_dim >= 1; got {n_members}, {in_dim}, "
+                f"{out_dim}"
+            )
+        self.n_members = n_members
+        self.in_dim = in_dim
+        self.out_dim = out_dim
+        sizes = [in_dim, *hidden_sizes, out_dim]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
+            # torch.nn.Linear's default init (Kaiming-uniform with a = sqrt(5)), per member.
+            bound = 1.0 / math.sqrt(fan_in)
+            w = torch.empty(n_members, fan_in, fan_out).uniform_(-bound, bound,
+                                                                 generator=generator)
+            b = torch.empty(n_members, 1, fan_out).uniform_(-bound, bound, generator=generator)
+            self.weights.append(nn.Parameter(w))
+            self.biases.append(nn.Parameter(b))
+
+    def forward(self, x: Tensor, params: list[Tensor] | None = None) -> Tensor:
+        if params is None:
+            ws, bs = list(self.weights), list(self.biases)
+        else:
+            n = len(self.weights)
+            ws, bs = params[:n], params[n:]
+        if x.dim() == 2:
+            if x.shape[-1] != self.in_dim:
+                raise ValueError(f"EnsembleMLP expects x [B, {self.in_dim}]; got {tuple(x.shape)}")
+            h = x.unsqueeze(0).expand(self.n_members, -1, -1)
+        elif x.dim() == 3 and x.shape[0] == self.n_members and x.shape[-1] == self.in_dim:
+            h = x
+        else:
+            raise ValueError(
+                f"EnsembleMLP expects x [B, {self.in_dim}] or [{self.n_members}, B, "
+                f"{self.in_dim}]; got {tuple(x.shape)}"
+            )
+        last = len(ws) - 1
+        for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = torch.relu(h)
+        return h
+
+    def flat_params(self) -> list[Tensor]:
+        """Weights then biases, in the order ``forward(params=...)`` expects."""
+        return [*self.weights, *self.biases]
+
+
+class QuantileCritics(nn.Module):
+    """E critics Z(s, a; theta_k) with N quantile outputs each (N = 1: scalar Q critics).
+
+    ``forward(obs [B, O], action [B, A]) -> quantiles [B, E, N]``; ``detached=True`` uses
+    detached weights so no weight gradient is built (the input still gets one).
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: tuple[int, ...],
+                 n_critics: int = 2, n_quantiles: int = 20,
+                 generator: torch.Generator | None = None) -> None:
+        super().__init__()
+        self.obs_dim, self.act_dim = obs_dim, act_dim
+        self.n_critics, self.n_quantiles = n_critics, n_quantiles
+        self.net = EnsembleMLP(n_critics, obs_dim + act_dim, hidden_sizes, n_quantiles, generator)
+
+    def forward(self, obs: Tensor, action: Tensor, detached: bool = False) -> Tensor:
+        if obs.dim() != 2 or action.dim() != 2 or obs.shape[0] != action.shape[0] \
+                or obs.shape[1] != self.obs_dim or action.shape[1] != self.act_dim:
+            raise ValueError(
+                f"critics expect obs [B, {self.obs_dim}] and action [B, {self.act_dim}]; got "
+                f"{tuple(obs.shape)} and {tuple(action.shape)}"
+            )
+        x = torch.cat([obs, action], dim=-1)
+        params = [p.detach() for p in self.net.flat_params()] if detached else None
+        return self.net(x, params).transpose(0, 1)  # [E, B, N] -> [B, E, N]
+
+
+class TanhGaussianActor(nn.Module):
+    """pi(a|s) = tanh(N(mu(s), sigma(s)^2)), actions in [-1, 1]^A.
+
+    ``forward(obs [B, O]) -> (pre_tanh_mean [B, A], std [B, A])``. log-std is clamped to
+    [LOG_STD_MIN, LOG_STD_MAX] as in SAC's reference code.
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: tuple[int, ...],
+                 generator: torch.Generator | None = None) -> None:
+        super().__init__()
+        self.obs_dim, self.act_dim = obs_dim, act_dim
+        self.net = EnsembleMLP(1, obs_dim, hidden_sizes, 2 * act_dim, generator)
+
+    def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        if obs.dim() != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"actor expects obs [B, {self.obs_dim}]; got {tuple(obs.shape)}")
+        out = self.net(obs)[0]
+        mean, log_std = out.split(self.act_dim, dim=-1)
+        log_std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+        return mean, log_std.exp()
+
+
+def tanh_gaussian_sample(mean: Tensor, std: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
+    """Reparameterised a = tanh(mean + std * noise) and log pi(a|s) [B] (tanh-corrected).
+
+    Uses the numerically stable log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)).
+    """
+    u = mean + std * noise
+    action = torch.tanh(u)
+    log_prob = (-0.5 * noise.pow(2) - std.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
+    log_prob = log_prob - (2.0 * (math.log(2.0) - u - nn.functional.softplus(-2.0 * u))).sum(-1)
+    return action, log_prob
