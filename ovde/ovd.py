@@ -163,7 +163,7 @@ def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
         x: [B, K] points. atoms: [B, N] (any order). min_spacing: > 0.
 
     Returns:
-        [B, K] values in [0, 1].
+        [B, K] values in [0, 1] (up to float rounding of the summed masses, ~1e-7 in float32).
     """
     left, widths, mass = _quantile_cdf_knots(atoms, min_spacing)
     ramp = ((x.unsqueeze(-1) - left.unsqueeze(1)) / widths.unsqueeze(1)).clamp(0.0, 1.0)
