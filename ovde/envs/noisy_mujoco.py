@@ -1,0 +1,179 @@
+"""The five noisy MuJoCo tasks of Section 5.3 (Table 3), on the Gymnasium v5 tasks.
+
+Each is its base v5 task (the paper used v2, which needs the dead mujoco-py; DESIGN.md
+section 5) with :class:`ovde.envs.noisy.HeteroscedasticActionNoise` and a ``horizon``: 100 by
+default, as in Section 5.3 ("limits the length for an episode to 100 steps", Appendix E.6),
+250-1000 for Appendix E.6. Our choices, kept fixed (docs/envs.md gives the reasons):
+
+- a gust on a step with probability ``noise_prob = 0.5``;
+- variances ``noise_var = (0.5, 0.1)`` in region 0 / region 1, in squared half-action-range
+  units: the values of GridChaos's standard setting S (Table 2), the paper's only numbers;
+- the region is the sign of one observed coordinate, region 0 (noisy) being the side away from
+  progress, as GridChaos's noisy left half is the side away from the goal:
+
+  ===========================  ==========  ===========================================
+  task                         obs index   coordinate
+  ===========================  ==========  ===========================================
+  Ant-v5                       13          torso x-velocity (backward = noisy)
+  HalfCheetah-v5               8           torso x-velocity (backward = noisy)
+  Hopper-v5                    5           torso x-velocity (backward = noisy)
+  Pusher-v5                    15          fingertip y (y < 0 = noisy)
+  InvertedDoublePendulum-v5    0           cart position (left half = noisy)
+  ===========================  ==========  ===========================================
+
+The registered class is a ``gym.Env`` that holds the wrapped base env (rather than being the
+wrapper), so ``env.unwrapped`` is the noisy task itself: ``check_env`` then checks our noise and
+seeding, and its ``np_random`` is the noise generator. Two interface details differ from the
+base task, both for check_env's sake and neither changing the dynamics: the observation bounds
+are float64's largest finite values instead of +/-inf, and Pusher's [-2, 2] action is exposed
+as [-1, 1] (scaled back by 2 before the physics).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.wrappers import RescaleAction
+
+from ovde.envs.noisy import HeteroscedasticActionNoise
+
+MUJOCO_MISSING = (
+    'the noisy MuJoCo tasks need the "mujoco" extra: pip install "ovde[mujoco]" '
+    "(it installs mujoco>=3.1 and gymnasium[mujoco])"
+)
+
+
+def require_mujoco() -> None:
+    """Raise ``gym.error.DependencyNotInstalled`` with the install command if mujoco is absent."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError as e:
+        raise gym.error.DependencyNotInstalled(MUJOCO_MISSING) from e
+
+
+class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
+    """A Gymnasium v5 MuJoCo task with heteroscedastic action noise and a horizon.
+
+    Args:
+        base_id: the Gymnasium id of the task, e.g. ``"Ant-v5"``.
+        horizon: steps before truncation (Section 5.3: 100; Appendix E.6: 250-1000).
+        noise_prob, noise_var, region_index, region_threshold: see
+            :class:`ovde.envs.noisy.HeteroscedasticActionNoise`.
+        render_mode: passed to the base task.
+        **base_kwargs: passed to ``gymnasium.make`` for the base task.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 20}
+    BASE_ID = ""
+    REGION_INDEX = 0
+
+    def __init__(
+        self,
+        base_id: str | None = None,
+        horizon: int = 100,
+        noise_prob: float = 0.5,
+        noise_var: Sequence[float] = (0.5, 0.1),
+        region_index: int | None = None,
+        region_threshold: float = 0.0,
+        render_mode: str | None = None,
+        **base_kwargs: Any,
+    ) -> None:
+        require_mujoco()
+        base_id = base_id or self.BASE_ID
+        if not base_id:
+            raise ValueError("base_id is required")
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        base: gym.Env[Any, Any] = gym.make(
+            base_id, max_episode_steps=int(horizon), disable_env_checker=True,
+            render_mode=render_mode, **base_kwargs)
+        act = base.action_space
+        assert isinstance(act, spaces.Box)
+        if np.any(act.low != -1.0) or np.any(act.high != 1.0):
+            # Pusher's torques are [-2, 2]: expose [-1, 1] and scale back (affine, exact up to
+            # rounding); the noise is in half-range units, so it is the same either way.
+            base = RescaleAction(base, np.full(act.shape, -1.0, act.dtype),
+                                 np.full(act.shape, 1.0, act.dtype))
+        self._env = HeteroscedasticActionNoise(
+            base, noise_prob=noise_prob, noise_var=noise_var,
+            region_index=self.REGION_INDEX if region_index is None else region_index,
+            region_threshold=region_threshold)
+        self.base_id = base_id
+        self.horizon = int(horizon)
+        obs = base.observation_space
+        assert isinstance(obs, spaces.Box)
+        # The v5 bounds are +/-inf; float64's largest finite values bound the same finite
+        # observations, and check_env warns on infinite bounds.
+        big = np.finfo(np.float64).max
+        self.observation_space = spaces.Box(
+            np.where(np.isinf(obs.low), -big, obs.low), np.where(np.isinf(obs.high), big, obs.high),
+            dtype=np.float64)
+        self.action_space = base.action_space
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata,
+                         "render_fps": base.unwrapped.metadata.get("render_fps", 20)}
+
+    @property
+    def noise(self) -> HeteroscedasticActionNoise:
+        """The noise wrapper around the base task."""
+        return self._env
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self._env.reset(seed=seed, options=options)
+        # Our np_random is the noise stream: the randomness this env adds to the base task.
+        self._np_random = self._env.noise_rng
+        if seed is not None:
+            self._np_random_seed = seed
+        return obs, info
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
+        return self._env.step(action)
+
+    def render(self) -> Any:
+        return self._env.render()
+
+    def close(self) -> None:
+        self._env.close()
+
+
+class NoisyAntEnv(NoisyMujocoEnv):
+    """Noisy Ant (Table 3, Figure 4b): region by torso x-velocity, obs[13]."""
+
+    BASE_ID = "Ant-v5"
+    REGION_INDEX = 13
+
+
+class NoisyHalfCheetahEnv(NoisyMujocoEnv):
+    """Noisy HalfCheetah (Table 3): region by torso x-velocity, obs[8]."""
+
+    BASE_ID = "HalfCheetah-v5"
+    REGION_INDEX = 8
+
+
+class NoisyHopperEnv(NoisyMujocoEnv):
+    """Noisy Hopper (Table 3): region by torso x-velocity, obs[5]."""
+
+    BASE_ID = "Hopper-v5"
+    REGION_INDEX = 5
+
+
+class NoisyPusherEnv(NoisyMujocoEnv):
+    """Noisy Pusher (Table 3): region by fingertip y, obs[15]."""
+
+    BASE_ID = "Pusher-v5"
+    REGION_INDEX = 15
+
+
+class NoisyInvertedDoublePendulumEnv(NoisyMujocoEnv):
+    """Noisy InvertedDoublePendulum (Table 3): region by cart position, obs[0]."""
+
+    BASE_ID = "InvertedDoublePendulum-v5"
+    REGION_INDEX = 0
