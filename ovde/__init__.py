@@ -5,6 +5,10 @@ from ovde.registry import ALGORITHMS, AlgorithmSpec, get_algorithm
 
 __version__ = "0.1.0"
 
+from ovde.envs import register_envs  # noqa: E402
+
+register_envs()
+
 __all__ = [
     "ALGORITHMS",
     "AlgorithmSpec",
