@@ -13,7 +13,7 @@ fixes a family and docs/envs.md gives the values and the reasons:
   uncertainty that depends on the state, the paper's premise).
 - ``noise_var[r]`` is the variance in region r per action dimension, in units of the action
   range's half-width squared, so one setting means the same on [-1, 1] and [-2, 2] actions.
-  The perturbed action is clipped to the action space.
+  The perturbed action is clipped to the action space and cast to its dtype.
 
 The wrapper owns its random generator, seeded from ``reset(seed=...)`` through a seed sequence
 distinct from the env's, so the noise stream is reproducible but not a copy of the env's own
@@ -85,6 +85,7 @@ class HeteroscedasticActionNoise(gym.Wrapper[Any, np.ndarray, Any, np.ndarray]):
         half = 0.5 * (self._high - self._low)
         self._scale = (math.sqrt(var[0]) * half, math.sqrt(var[1]) * half)
         self._shape = act.shape
+        self._dtype = act.dtype
         self._rng: np.random.Generator | None = None
         self._region = 0
 
@@ -120,7 +121,7 @@ class HeteroscedasticActionNoise(gym.Wrapper[Any, np.ndarray, Any, np.ndarray]):
         if gust:
             noise = self._scale[region] * z
             applied = np.clip(np.asarray(action, dtype=np.float64) + noise, self._low,
-                              self._high)
+                              self._high).astype(self._dtype)
         else:
             noise = np.zeros(self._shape)
             applied = action

@@ -1,0 +1,207 @@
+"""Heteroscedastic action noise (Section 5.3): the generic wrapper and the noisy MuJoCo tasks."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import ovde  # noqa: F401  (registers the envs)
+from ovde.envs import NOISY_MUJOCO_IDS
+from ovde.envs.noisy import HeteroscedasticActionNoise
+
+
+def _pendulum(**kw: object) -> HeteroscedasticActionNoise:
+    # Pendulum-v1: obs (cos th, sin th, th_dot), action torque in [-2, 2]; region by sin th.
+    return HeteroscedasticActionNoise(gym.make("Pendulum-v1"), region_index=1, **kw)
+
+
+def test_wrapper_variance_per_region() -> None:
+    # Per region r and dimension, the perturbation is Bernoulli(p) * N(0, v_r * 2^2) (half
+    # range 2), so its variance is p * v_r * 4 and a fraction p of steps is perturbed. The
+    # sample variance of this mixture has relative standard error sqrt((3 / p - 1) / n)
+    # (2.2% at p = 0.5, n = 10,000); tolerance 8%.
+    p, var = 0.5, (0.5, 0.1)
+    env = _pendulum(noise_prob=p, noise_var=var)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    noise: dict[int, list[float]] = {0: [], 1: []}
+    applied: dict[int, list[bool]] = {0: [], 1: []}
+    for _ in range(30_000):
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        noise[info["noise_region"]].append(float(info["action_noise"][0]))
+        applied[info["noise_region"]].append(info["noise_applied"])
+        if term or trunc:
+            env.reset()
+    for r in (0, 1):
+        x = np.asarray(noise[r])
+        assert len(x) > 10_000, r
+        assert np.mean(applied[r]) == pytest.approx(p, abs=0.02)
+        assert x.var() == pytest.approx(p * var[r] * 4.0, rel=0.08)
+        assert abs(x.mean()) < 4 * math.sqrt(p * var[r] * 4.0 / len(x))
+        assert np.all(x[~np.asarray(applied[r])] == 0.0)
+
+
+def test_wrapper_region_follows_observation() -> None:
+    env = _pendulum()
+    obs, info = env.reset(seed=3)
+    assert info["noise_region"] == (0 if obs[1] < 0 else 1)
+    for _ in range(50):
+        prev = obs
+        obs, _, _, _, info = env.step(env.action_space.sample())
+        assert info["noise_region"] == (0 if prev[1] < 0 else 1)
+
+
+@pytest.mark.parametrize("kw", [{"noise_prob": 0.0}, {"noise_var": (0.0, 0.0)}])
+def test_wrapper_zero_noise_is_the_base_env(kw: dict[str, object]) -> None:
+    base = gym.make("Pendulum-v1")
+    noisy = _pendulum(**kw)
+    o1, _ = base.reset(seed=4)
+    o2, _ = noisy.reset(seed=4)
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = rng.uniform(-2, 2, size=1).astype(np.float32)
+        r1 = base.step(a)
+        r2 = noisy.step(a)
+        assert np.array_equal(r1[0], r2[0]) and r1[1] == r2[1] and r1[2:4] == r2[2:4]
+
+
+def test_wrapper_seeding() -> None:
+    def run(seed: int) -> list[np.ndarray]:
+        env = _pendulum()
+        env.reset(seed=seed)
+        return [env.step(np.zeros(1, np.float32))[4]["action_noise"] for _ in range(50)]
+
+    a, b, c = run(1), run(1), run(2)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+
+
+def test_wrapper_rejects_discrete_actions() -> None:
+    with pytest.raises(TypeError):
+        HeteroscedasticActionNoise(gym.make("CartPole-v1"))
+
+
+def test_import_and_registration_without_mujoco() -> None:
+    # A fresh interpreter where `import mujoco` fails: ovde imports, registers every id,
+    # never imports mujoco, and making a noisy task names the extra to install.
+    code = (
+        "import sys; sys.modules['mujoco'] = None\n"
+        "import gymnasium as gym, ovde\n"
+        "assert 'ovde/NoisyAnt-v0' in gym.registry\n"
+        "try:\n"
+        "    gym.make('ovde/NoisyHopper-v0')\n"
+        "except gym.error.DependencyNotInstalled as e:\n"
+        "    assert 'pip install \"ovde[mujoco]\"' in str(e), e\n"
+        "else:\n"
+        "    raise SystemExit('no error')\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+
+
+def test_registration_does_not_import_mujoco() -> None:
+    code = ("import sys, ovde\n"
+            "assert 'mujoco' not in sys.modules and 'ovde.envs.noisy_mujoco' not in sys.modules")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+
+
+# ------------------------------------------------------------------------- noisy MuJoCo tasks
+needs_mujoco = pytest.mark.skipif(importlib.util.find_spec("mujoco") is None,
+                                  reason='needs the "mujoco" extra')
+
+
+@needs_mujoco
+@pytest.mark.parametrize("env_id", list(NOISY_MUJOCO_IDS))
+def test_mujoco_check_env_no_warnings(env_id: str) -> None:
+    env = gym.make(env_id)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        # Rendering needs an OpenGL context that headless CI need not have.
+        check_env(env.unwrapped, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+    env.close()
+
+
+@needs_mujoco
+@pytest.mark.parametrize("env_id", list(NOISY_MUJOCO_IDS))
+def test_mujoco_horizon(env_id: str) -> None:
+    for horizon in (100, 7):
+        env = gym.make(env_id, horizon=horizon, noise_prob=0.0)
+        env.reset(seed=0)
+        for t in range(1, horizon + 1):  # noqa: B007
+            _, _, term, trunc, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+            if term:
+                break
+        assert term or (trunc and t == horizon)
+        env.close()
+
+
+@needs_mujoco
+def test_mujoco_same_seed_same_trajectory() -> None:
+    def run(seed: int) -> list[np.ndarray]:
+        env = gym.make("ovde/NoisyHalfCheetah-v0")
+        env.action_space.seed(seed)
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for _ in range(40):
+            out.append(env.step(env.action_space.sample())[0])
+        return out
+
+    a, b, c = run(0), run(0), run(1)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+
+
+@needs_mujoco
+def test_mujoco_zero_noise_is_the_v5_task() -> None:
+    base = gym.make("Hopper-v5", max_episode_steps=100)
+    noisy = gym.make("ovde/NoisyHopper-v0", noise_prob=0.0)
+    o1, _ = base.reset(seed=5)
+    o2, _ = noisy.reset(seed=5)
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, size=3).astype(np.float32)
+        r1, r2 = base.step(a), noisy.step(a)
+        assert np.array_equal(r1[0], r2[0]) and r1[1] == r2[1] and r1[2:4] == r2[2:4]
+        if r1[2] or r1[3]:
+            break
+
+
+@needs_mujoco
+def test_mujoco_noise_variance_per_region() -> None:
+    # InvertedDoublePendulum, region by cart position; variance as in the wrapper test
+    # (half range 1), tolerance 10% for n > 3,000 per region (standard error < 4%).
+    p, var = 0.5, (0.5, 0.1)
+    env = gym.make("ovde/NoisyInvertedDoublePendulum-v0", noise_prob=p, noise_var=var)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    noise: dict[int, list[float]] = {0: [], 1: []}
+    for _ in range(8_000):
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        noise[info["noise_region"]].append(float(info["action_noise"][0]))
+        if term or trunc:
+            env.reset()
+    for r in (0, 1):
+        x = np.asarray(noise[r])
+        assert len(x) > 3_000, r
+        assert x.var() == pytest.approx(p * var[r], rel=0.10)
+
+
+@needs_mujoco
+def test_mujoco_pusher_action_is_normalised() -> None:
+    env = gym.make("ovde/NoisyPusher-v0")
+    assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
+    env.close()
