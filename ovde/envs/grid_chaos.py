@@ -387,6 +387,9 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
                                         (gx - h, gy + h)])
         tri = self._polygon_mask([(gx + vx, gy + vy) for vx, vy in self._verts])
         img[inside_sq & ~tri] = (20, 40, 140)
+        # Quadrant boundaries (the axes), grey.
+        self._draw_line(img, -1.0, 0.0, 1.0, 0.0, (170, 170, 170), width=0.6)
+        self._draw_line(img, 0.0, -1.0, 0.0, 1.0, (170, 170, 170), width=0.6)
         # Walls, black, 2 px.
         for x0, y0, x1, y1 in self.walls:
             self._draw_line(img, x0, y0, x1, y1, (0, 0, 0), width=2.0)
