@@ -1,5 +1,14 @@
-"""Explorers: sampling, oac (DOAC), ovd (OVD-Explorer), rnd (DSAC+RND)."""
+"""Explorers: sampling, oac (DOAC), ovd (OVD-Explorer), rnd (DSAC+RND).
 
-from ovde.explorers.base import CriticFn, Explorer, ExploreOutput
+Each module has a batched, stateless ``behaviour_mean`` function usable in any actor-critic
+loop, and a small ``*Explorer`` object that the training loop holds.
+"""
 
-__all__ = ["CriticFn", "Explorer", "ExploreOutput"]
+from ovde.explorers.base import CriticFn, ExploreOutput, Explorer
+from ovde.explorers.oac import OACExplorer
+from ovde.explorers.ovd import OVDExplorer
+from ovde.explorers.rnd import RNDExplorer
+from ovde.explorers.sampling import SamplingExplorer
+
+__all__ = ["CriticFn", "ExploreOutput", "Explorer", "OACExplorer", "OVDExplorer", "RNDExplorer",
+           "SamplingExplorer"]

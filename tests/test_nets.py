@@ -1,0 +1,54 @@
+"""The batched ensemble equals separate MLPs; the tanh-Gaussian log-probability is right."""
+
+import math
+
+import pytest
+import torch
+
+from ovde.nets import EnsembleMLP, QuantileCritics, TanhGaussianActor, tanh_gaussian_sample
+
+
+def test_ensemble_equals_per_member_linear_layers():
+    gen = torch.Generator().manual_seed(0)
+    net = EnsembleMLP(3, 5, (7, 6), 4, gen)
+    x = torch.randn(9, 5, generator=gen)
+    out = net(x)
+    assert out.shape == (3, 9, 4)
+    for k in range(3):
+        h = x
+        for i, (w, b) in enumerate(zip(net.weights, net.biases, strict=True)):
+            h = h @ w[k] + b[k]
+            if i < len(net.weights) - 1:
+                h = torch.relu(h)
+        assert torch.allclose(out[k], h, atol=1e-6)
+
+
+def test_critics_shape_and_errors():
+    c = QuantileCritics(3, 2, (8,), n_critics=2, n_quantiles=5)
+    assert c(torch.zeros(4, 3), torch.zeros(4, 2)).shape == (4, 2, 5)
+    with pytest.raises(ValueError, match=r"\(4, 1\)"):
+        c(torch.zeros(4, 3), torch.zeros(4, 1))
+
+
+def test_detached_critics_build_no_weight_gradients():
+    c = QuantileCritics(3, 2, (8,), n_critics=2, n_quantiles=5)
+    a = torch.zeros(4, 2, requires_grad=True)
+    c(torch.randn(4, 3), a, detached=True).sum().backward()
+    assert a.grad is not None
+    assert all(p.grad is None for p in c.parameters())
+
+
+def test_actor_outputs_and_log_prob_match_torch_distributions():
+    actor = TanhGaussianActor(3, 2, (8,))
+    mean, std = actor(torch.randn(5, 3))
+    assert mean.shape == std.shape == (5, 2) and (std > 0).all()
+    noise = torch.randn(5, 2)
+    action, log_prob = tanh_gaussian_sample(mean, std, noise)
+    base = torch.distributions.Normal(mean, std)
+    u = mean + std * noise
+    expected = (base.log_prob(u) - torch.log(1 - torch.tanh(u) ** 2)).sum(-1)
+    assert torch.allclose(action, torch.tanh(u))
+    assert torch.allclose(log_prob, expected, atol=1e-4)
+    # Standard normal at 0 in 1-d: log N(0) = -0.5 log(2 pi); tanh'(0) = 1.
+    _, lp = tanh_gaussian_sample(torch.zeros(1, 1), torch.ones(1, 1), torch.zeros(1, 1))
+    assert lp.item() == pytest.approx(-0.5 * math.log(2 * math.pi), abs=1e-6)
