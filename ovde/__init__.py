@@ -20,3 +20,9 @@ __all__ = [
     "get_algorithm",
     "__version__",
 ]
+
+# ``ovde.train(config)`` is the function (the module stays importable as ``ovde.train`` via
+# ``from ovde.train import ...``).
+from ovde.train import RunResult, train  # noqa: E402
+
+__all__ += ["RunResult", "train"]

@@ -155,6 +155,11 @@ class Config:
     """"cpu" or "cuda"."""
     torch_threads: int = 0
     """torch.set_num_threads; 0 leaves torch's default."""
+    deterministic: bool = False
+    """torch.use_deterministic_algorithms(True): bit-identical reruns and resumes, at some
+    speed cost on GPU (docs/runs.md)."""
+    checkpoint_every: int = 10
+    """Write a checkpoint every this many epochs (and always at the end); 0: only at the end."""
     ovd: OVDConfig = field(default_factory=OVDConfig)
     oac: OACConfig = field(default_factory=OACConfig)
     rnd: RNDConfig = field(default_factory=RNDConfig)
@@ -195,6 +200,8 @@ class Config:
         _check(self.device == "cpu" or self.device.startswith("cuda"), "device", self.device,
                "must be 'cpu' or 'cuda'")
         _check(self.torch_threads >= 0, "torch_threads", self.torch_threads, "must be >= 0")
+        _check(self.checkpoint_every >= 0, "checkpoint_every", self.checkpoint_every,
+               "must be >= 0")
         self.ovd.validate()
         self.oac.validate()
         self.rnd.validate()

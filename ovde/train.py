@@ -8,7 +8,10 @@ needs (networks, optimisers, replay, generators, counters, the current episode).
 from __future__ import annotations
 
 import csv
+import json
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -21,8 +24,10 @@ import torch
 from torch import Tensor
 
 from ovde.config import Config, ConfigError
+from ovde.envs.grid_chaos import GridChaos
 from ovde.explorers.base import ExploreOutput
 from ovde.learners import LEARNERS, ActorCriticLearner
+from ovde.progress import Mode as ProgressMode
 from ovde.registry import get_algorithm
 from ovde.replay import ReplayBuffer
 
@@ -33,6 +38,9 @@ METRIC_COLUMNS: tuple[str, ...] = (
 )
 """The fixed columns of ``metrics.csv``, one row per epoch (docs/runs.md explains each).
 A value that does not apply to the run (e.g. ``phi`` for SAC) is written as ``nan``."""
+
+VISIT_BINS = 50
+"""Cells per axis of the GridChaos state-visit grid (0.04 wide, less than the base 0.1)."""
 
 EVAL_SEED_OFFSET = 10_000
 """The evaluation env is seeded with ``seed + EVAL_SEED_OFFSET`` (a separate stream)."""
@@ -58,6 +66,9 @@ def make_env(config: Config, render_mode: str | None = None) -> gym.Env:
         env = gym.make(config.env_id, render_mode=render_mode, **config.env_kwargs)
     except gym.error.Error as exc:
         raise ConfigError(f"env_id={config.env_id!r}: {exc}") from None
+    except (TypeError, ValueError) as exc:  # e.g. an env_kwargs key the env does not take
+        raise ConfigError(f"env_id={config.env_id!r} with env_kwargs={config.env_kwargs!r}: "
+                          f"{exc}") from None
     if not isinstance(env.action_space, gym.spaces.Box):
         raise ConfigError(f"env_id={config.env_id!r}: needs a Box action space; got "
                           f"{env.action_space}")
@@ -139,6 +150,8 @@ class Trainer:
             raise ConfigError("device='cuda': no CUDA device is available; use --device cpu")
         if config.torch_threads:
             torch.set_num_threads(config.torch_threads)
+        if config.deterministic:
+            torch.use_deterministic_algorithms(True)
         spec = get_algorithm(config.algo)
 
         self.env = make_env(config)
@@ -175,6 +188,17 @@ class Trainer:
         self.visits: list[np.ndarray] = []
         """Observations visited in the current epoch (only when ``record_visits``)."""
         self.record_visits = False
+        self.visit_counts: np.ndarray | None = (
+            np.zeros((VISIT_BINS, VISIT_BINS), dtype=np.int64)
+            if isinstance(self.env.unwrapped, GridChaos) else None)
+        """GridChaos only: visits per cell of a VISIT_BINS^2 grid over [-1, 1]^2, whole run."""
+        self.first_train_goal_epoch: int | None = None
+        """The first epoch in which a training episode reached the goal (GridChaos)."""
+        # The epoch in progress (kept on self so that a checkpoint can be taken mid-epoch).
+        self.epoch_acc = _Accumulator()
+        self.epoch_train_returns: list[float] = []
+        self.last_means: dict[str, float] = {}
+        """The last epoch's means of every per-step quantity (losses, diagnostics)."""
 
     # -- acting --------------------------------------------------------------------------
     def to_env_action(self, action: np.ndarray) -> np.ndarray:
@@ -202,16 +226,28 @@ class Trainer:
         return torch.tanh(mean)[0].cpu().numpy().astype(np.float64)
 
     # -- the loop ------------------------------------------------------------------------
-    def run_epoch(self) -> dict[str, float]:
-        """``steps_per_epoch`` env steps (each followed by its updates), then an evaluation."""
+    def run_epoch(self, stop: Callable[[], bool] | None = None) -> dict[str, float] | None:
+        """``steps_per_epoch`` env steps (each followed by its updates), then an evaluation.
+
+        ``stop()`` is asked after every step (with its updates); when it says True the epoch is
+        left unfinished, its partial state kept on ``self`` (a checkpoint can then be taken),
+        and None is returned. A later call finishes the epoch.
+        """
         cfg = self.config
         t0 = time.perf_counter()
-        acc = _Accumulator()
-        train_returns: list[float] = []
-        steps = min(cfg.steps_per_epoch, cfg.total_steps - self.env_steps)
-        for _ in range(steps):
+        acc = self.epoch_acc
+        train_returns = self.epoch_train_returns
+        end = min((self.epoch + 1) * cfg.steps_per_epoch, cfg.total_steps)
+        vc = self.visit_counts
+        while self.env_steps < end:
+            if vc is not None:
+                ix = min(max(int((float(self.obs[0]) + 1.0) * 0.5 * VISIT_BINS), 0),
+                         VISIT_BINS - 1)
+                iy = min(max(int((float(self.obs[1]) + 1.0) * 0.5 * VISIT_BINS), 0),
+                         VISIT_BINS - 1)
+                vc[ix, iy] += 1
             action, explored = self.act(self.obs)
-            next_obs, reward, terminated, truncated, _info = self.env.step(
+            next_obs, reward, terminated, truncated, info = self.env.step(
                 self.to_env_action(action))
             self.buffer.add(self.obs, action, float(reward), next_obs, bool(terminated))
             if self.record_visits:
@@ -220,6 +256,8 @@ class Trainer:
             self.obs = next_obs
             self.env_steps += 1
             if terminated or truncated:
+                if self.first_train_goal_epoch is None and info.get("reached_goal"):
+                    self.first_train_goal_epoch = self.epoch + 1
                 train_returns.append(self.episode_return)
                 self.episode_return = 0.0
                 self.obs, _ = self.env.reset()
@@ -228,11 +266,16 @@ class Trainer:
             if self.env_steps > cfg.learning_starts:
                 for _ in range(cfg.updates_per_step):
                     acc.add(self.update())
+            if stop is not None and stop():
+                self.wall_s += time.perf_counter() - t0
+                return None
         eval_mean, eval_std, reached = self.evaluate()
         self.epoch += 1
         self.wall_s += time.perf_counter() - t0
+        self.epoch_acc, self.epoch_train_returns = _Accumulator(), []
+        self.last_means = acc.means()
         row = {c: math.nan for c in METRIC_COLUMNS}
-        row.update(acc.means())
+        row.update(self.last_means)
         row.update(epoch=self.epoch, env_steps=self.env_steps, wall_s=self.wall_s,
                    eval_return_mean=eval_mean, eval_return_std=eval_std,
                    train_return=float(np.mean(train_returns)) if train_returns else math.nan,
@@ -276,6 +319,27 @@ class Trainer:
     def done(self) -> bool:
         return self.env_steps >= self.config.total_steps
 
+    def nonfinite(self) -> str | None:
+        """What went non-finite in the epoch just finished, or None.
+
+        Checked once per epoch, so the hot loop has no host sync: a NaN or inf in any step's
+        loss or diagnostic makes the epoch's sum (and so its mean) non-finite; the learner's
+        parameters are checked directly. The message names the quantity and the epoch's step
+        range (the exact step inside the epoch is not recorded).
+        """
+        first = (self.epoch - 1) * self.config.steps_per_epoch + 1
+        where = f"in epoch {self.epoch} (env steps {first}-{self.env_steps})"
+        for k, v in self.last_means.items():
+            if not math.isfinite(v):
+                return f"non-finite {k} ({v}) {where}"
+        named = [(f"actor.{n}", p) for n, p in self.learner.actor.named_parameters()]
+        named += [(f"critics.{n}", p) for n, p in self.learner.critics.named_parameters()]
+        named.append(("log_entropy_coef", self.learner.log_entropy_coef.detach()))
+        if not bool(torch.stack([torch.isfinite(p).all() for _, p in named]).all()):
+            bad = next(n for n, p in named if not bool(torch.isfinite(p).all()))
+            return f"non-finite parameter {bad} {where}"
+        return None
+
     def close(self) -> None:
         self.env.close()
         self.eval_env.close()
@@ -300,23 +364,237 @@ def write_metrics_csv(path: Path, rows: list[dict[str, float]]) -> None:
     tmp.replace(path)
 
 
-def train(config: Config, run_dir: str | Path | None = None,
-          on_epoch: Callable[[Trainer, dict[str, float]], None] | None = None) -> RunResult:
-    """Run one experiment to ``config.total_steps``; write ``metrics.csv`` into ``run_dir``.
+class RunError(RuntimeError):
+    """A run directory cannot be used as asked (exists, has no checkpoint, ...)."""
 
-    ``on_epoch(trainer, row)`` is called after every epoch (progress bars, checkpoints).
-    """
-    trainer = Trainer(config)
-    out_dir = Path(run_dir) if run_dir is not None else None
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
+
+class RunFinished(RuntimeError):
+    """``--resume`` of a run that already reached its total steps: nothing to do."""
+
+
+class NonFiniteError(RuntimeError):
+    """A loss, diagnostic or parameter went NaN or infinite; the message says which and when."""
+
+
+class RunInterrupted(RuntimeError):
+    """SIGINT or SIGTERM stopped the run after a checkpoint was written."""
+
+    def __init__(self, signum: int, env_steps: int, run_dir: Path | None) -> None:
+        self.signum, self.env_steps, self.run_dir = signum, env_steps, run_dir
+        name = signal.Signals(signum).name
+        where = (f"; checkpoint written, continue with: ovde train --resume {run_dir}"
+                 if run_dir is not None else "")
+        super().__init__(f"interrupted by {name} at env step {env_steps}{where}")
+
+
+class _StopFlag:
+    """Set by SIGINT/SIGTERM; the loop checks it after every step (a safe point)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __call__(self) -> bool:
+        return self.signum is not None
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        self.signum = signum
+        # A second signal is not caught: it stops the process the usual way.
+        signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
+                      else signal.SIG_DFL)
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+
+    def restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old.clear()
+
+
+def _require_tensorboard() -> Any:
+    """torch's SummaryWriter class, or ConfigError with the install command."""
     try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise ConfigError("--tensorboard needs the tensorboard package: "
+                          "pip install 'ovde[tensorboard]' (or run without --tensorboard)"
+                          ) from None
+    return SummaryWriter
+
+
+def _tensorboard_writer(log_dir: Path, purge_step: int | None) -> Any:
+    return _require_tensorboard()(str(log_dir), purge_step=purge_step)
+
+
+def write_config_yaml(path: Path, config: Config) -> None:
+    """The fully resolved config; ``ovde train --config PATH --run-dir NEW`` reruns it."""
+    import yaml
+
+    from ovde import __version__
+
+    text = (f"# ovde {__version__}: the resolved config of this run.\n"
+            f"# Rerun: ovde train --config {path.name} --run-dir NEW_DIR\n"
+            + yaml.safe_dump(config.to_dict(), sort_keys=False))
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def load_config_yaml(path: str | Path) -> Config:
+    """Read a config file written by ``write_config_yaml`` (or by hand); ConfigError if bad."""
+    import yaml
+
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"config file {p}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config file {p}: not valid YAML ({exc})") from None
+    return Config.from_dict(data or {})
+
+
+def write_final_outputs(trainer: Trainer, out_dir: Path) -> None:
+    """summary.json, state_visits.npy and the PNG figures, at the end of a run."""
+    from ovde import plots
+    from ovde.runs import summary, write_json_atomic
+
+    write_json_atomic(out_dir / "summary.json", summary(trainer))
+    plots.plot_learning_curve(out_dir / "metrics.csv", out_dir / "learning_curve.png",
+                              title=f"{trainer.config.algo} on {trainer.config.env_id}, "
+                                    f"seed {trainer.config.seed}")
+    if trainer.visit_counts is not None:
+        np.save(out_dir / "state_visits.npy", trainer.visit_counts)
+        u = trainer.env.unwrapped
+        plots.plot_state_visits(trainer.visit_counts, out_dir / "state_visits.png",
+                                walls=u.walls, goal=u.goal)  # type: ignore[attr-defined]
+
+
+def train(config: Config | None = None, run_dir: str | Path | None = None,
+          on_epoch: Callable[[Trainer, dict[str, float]], None] | None = None, *,
+          resume: bool = False, tensorboard: bool = False, progress: ProgressMode = "none",
+          handle_signals: bool = False) -> RunResult:
+    """Run one experiment to ``config.total_steps``; with ``run_dir``, write a run directory.
+
+    A run directory (docs/runs.md) holds config.yaml, metrics.csv (rewritten every epoch),
+    checkpoints/ (every ``config.checkpoint_every`` epochs and at the end), tb/ (with
+    ``tensorboard``), and at the end summary.json, learning_curve.png and, on GridChaos,
+    state_visits.npy and state_visits.png. Nothing is written before the config, the env and
+    the networks have been built without error.
+
+    Args:
+        config: the run's config; with ``resume`` it may be None (the checkpoint's is used).
+        run_dir: a new (absent or empty) folder, or with ``resume`` an existing run's.
+        on_epoch: called as ``on_epoch(trainer, row)`` after every epoch.
+        resume: continue ``run_dir`` from its last checkpoint, exactly.
+        tensorboard: also write TensorBoard events to ``run_dir/tb``.
+        progress: "auto", "bar", "log" or "none" (see ``ovde.progress``).
+        handle_signals: SIGINT/SIGTERM finish the current step, write a checkpoint and raise
+            RunInterrupted (main thread only).
+
+    Raises:
+        ConfigError, RunError, CheckpointError: before anything is written.
+        RunFinished: ``resume`` of a finished run (nothing is done).
+        NonFiniteError: training diverged; the last good checkpoint is kept.
+        RunInterrupted: a signal stopped the run (a checkpoint was written first).
+    """
+    from ovde.checkpoint import latest_checkpoint, load_checkpoint, save_checkpoint
+    from ovde.progress import Progress
+    from ovde.runs import checkpoint_config, restore_trainer, trainer_state
+
+    out_dir = Path(run_dir) if run_dir is not None else None
+    state = None
+    if resume:
+        if out_dir is None:
+            raise RunError("resume needs the run directory")
+        if not out_dir.is_dir():
+            raise RunError(f"--resume {out_dir}: no such run directory")
+        found = latest_checkpoint(out_dir / "checkpoints")
+        if found is None:
+            raise RunError(f"--resume {out_dir}: no checkpoint to resume from "
+                           f"({out_dir / 'checkpoints' / 'latest.json'} is missing)")
+        state = load_checkpoint(*found)
+        saved = checkpoint_config(state)
+        if config is not None and resolve_config(config) != saved:
+            raise RunError(f"--resume {out_dir}: the given config differs from the run's; "
+                           "a resumed run keeps its own config")
+        config = saved
+        meta_steps = json.loads(state["meta"])["env_steps"]
+        if meta_steps >= config.total_steps and (out_dir / "summary.json").exists():
+            raise RunFinished(f"run {out_dir} is already finished ({meta_steps} of "
+                              f"{config.total_steps} steps, summary.json written); nothing to do")
+    elif out_dir is not None and out_dir.exists() and (
+            not out_dir.is_dir() or any(out_dir.iterdir())):
+        raise RunError(f"--run-dir {out_dir} already exists; continue it with --resume "
+                       f"{out_dir} or choose a new directory")
+    if config is None:
+        raise ConfigError("a config is needed")
+    writer_needed = tensorboard and out_dir is not None
+    if writer_needed:  # fail before building or writing anything if tensorboard is missing
+        _require_tensorboard()
+
+    trainer = Trainer(config)
+    stop = _StopFlag()
+    bar: Progress | None = None
+    writer = None
+    try:
+        if state is not None:
+            restore_trainer(trainer, state)
+        if out_dir is not None:
+            (out_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+            write_config_yaml(out_dir / "config.yaml", trainer.config)
+            if writer_needed:
+                writer = _tensorboard_writer(out_dir / "tb",
+                                             trainer.env_steps if state is not None else None)
+        ckpt_dir = out_dir / "checkpoints" if out_dir is not None else None
+
+        def checkpoint() -> None:
+            if ckpt_dir is not None:
+                save_checkpoint(ckpt_dir, trainer_state(trainer), trainer.env_steps)
+
+        bar = Progress(trainer.config.total_steps, trainer.env_steps, progress)
+        if handle_signals:
+            stop.install()
+        every = trainer.config.checkpoint_every
         while not trainer.done:
-            row = trainer.run_epoch()
+            row = trainer.run_epoch(stop=stop)
+            if row is None:  # a signal arrived mid-epoch
+                checkpoint()
+                raise RunInterrupted(stop.signum or signal.SIGINT, trainer.env_steps, out_dir)
             if out_dir is not None:
                 write_metrics_csv(out_dir / "metrics.csv", trainer.metrics)
+            bad = trainer.nonfinite()
+            if bad is not None:
+                found_ok = latest_checkpoint(ckpt_dir) if ckpt_dir is not None else None
+                kept = (f"; the last good checkpoint {found_ok[0]} is kept" if found_ok
+                        else "")
+                raise NonFiniteError(f"training stopped: {bad}{kept}")
+            if writer is not None:
+                for k, v in row.items():
+                    if k not in ("epoch", "env_steps") and math.isfinite(v):
+                        writer.add_scalar(k, v, trainer.env_steps)
+            bar.update(trainer.env_steps, trainer.epoch, row["eval_return_mean"])
             if on_epoch is not None:
                 on_epoch(trainer, row)
+            if trainer.done:
+                break
+            if stop():
+                checkpoint()
+                raise RunInterrupted(stop.signum or signal.SIGINT, trainer.env_steps, out_dir)
+            if every and trainer.epoch % every == 0:
+                checkpoint()
+        if out_dir is not None:
+            checkpoint()
+            write_final_outputs(trainer, out_dir)
     finally:
+        stop.restore()
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
         trainer.close()
     return RunResult(trainer.config, trainer.metrics, out_dir, trainer.wall_s, trainer.env_steps)

@@ -359,6 +359,19 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
         """Whether the agent has touched a wall this episode (and so no longer moves)."""
         return self._stuck
 
+    def get_state(self) -> dict[str, Any]:
+        """The episode's state (position, step count, stuck), JSON-able, for checkpoints.
+
+        With ``np_random``'s state (saved separately, see ``ovde.runs``) it determines every
+        later step exactly.
+        """
+        return {"x": self._x, "y": self._y, "steps": self._steps, "stuck": self._stuck}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned."""
+        self._x, self._y = float(state["x"]), float(state["y"])
+        self._steps, self._stuck = int(state["steps"]), bool(state["stuck"])
+
     # ------------------------------------------------------------------------------ drawing
     def _to_pixel(self, x: float, y: float) -> tuple[float, float]:
         n = self.render_size

@@ -137,11 +137,53 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         return self._env.step(action)
 
+    def get_state(self) -> dict[str, Any]:
+        """The episode's state, JSON-able, for checkpoints: the MuJoCo data that determines the
+        next step (qpos, qvel, act, qacc_warmstart, ctrl, time), the base task's RNG, the
+        horizon's step counter and the noise region. The noise RNG is ``np_random``."""
+        base = self._env.env
+        data = base.unwrapped.data  # type: ignore[attr-defined]
+        elapsed = [getattr(w, "_elapsed_steps", None) for w in _wrapper_chain(base)]
+        return {
+            "qpos": data.qpos.tolist(), "qvel": data.qvel.tolist(), "act": data.act.tolist(),
+            "qacc_warmstart": data.qacc_warmstart.tolist(), "ctrl": data.ctrl.tolist(),
+            "time": float(data.time), "elapsed_steps": elapsed, "region": self._env._region,
+            "base_np_random": base.unwrapped.np_random.bit_generator.state,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned (after a ``reset``)."""
+        base = self._env.env
+        u = base.unwrapped
+        data = u.data  # type: ignore[attr-defined]
+        data.qpos[:] = state["qpos"]
+        data.qvel[:] = state["qvel"]
+        data.act[:] = state["act"]
+        data.ctrl[:] = state["ctrl"]
+        data.time = state["time"]
+        import mujoco
+
+        mujoco.mj_forward(u.model, data)  # type: ignore[attr-defined]
+        data.qacc_warmstart[:] = state["qacc_warmstart"]
+        for w, n in zip(_wrapper_chain(base), state["elapsed_steps"], strict=True):
+            if n is not None:
+                w._elapsed_steps = n  # type: ignore[attr-defined]
+        self._env._region = int(state["region"])
+        u.np_random.bit_generator.state = state["base_np_random"]
+
     def render(self) -> Any:
         return self._env.render()
 
     def close(self) -> None:
         self._env.close()
+
+
+def _wrapper_chain(env: gym.Env[Any, Any]) -> list[gym.Env[Any, Any]]:
+    """``env`` and every env it wraps, outermost first."""
+    chain = [env]
+    while isinstance(chain[-1], gym.Wrapper):
+        chain.append(chain[-1].env)
+    return chain
 
 
 class NoisyAntEnv(NoisyMujocoEnv):

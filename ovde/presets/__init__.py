@@ -1,0 +1,44 @@
+"""Named partial configs, shipped as YAML data (``ovde/presets/*.yaml``).
+
+A preset is a mapping of Config fields; ``ovde train --preset NAME`` applies it over the
+defaults, before ``--algo``/``--env``/``--seed``/``--total-steps``/``--device`` and ``--set``.
+Each file's first comment line is its one-line description.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from typing import Any
+
+import yaml
+
+from ovde.config import ConfigError
+
+
+def preset_names() -> list[str]:
+    """The names of the shipped presets, sorted."""
+    return sorted(p.name[:-5] for p in resources.files(__name__).iterdir()
+                  if p.name.endswith(".yaml"))
+
+
+def _text(name: str) -> str:
+    if name not in preset_names():
+        raise ConfigError(f"preset={name!r}: unknown preset; choose one of "
+                          f"{', '.join(preset_names())}")
+    return resources.files(__name__).joinpath(f"{name}.yaml").read_text()
+
+
+def load_preset(name: str) -> dict[str, Any]:
+    """The preset's settings as a dict (nested for ``ovd``/``oac``/``rnd``/``env_kwargs``)."""
+    data = yaml.safe_load(_text(name)) or {}
+    if not isinstance(data, dict):  # pragma: no cover - shipped files are mappings
+        raise ConfigError(f"preset={name!r}: expected a mapping")
+    return data
+
+
+def describe(name: str) -> str:
+    """The first comment line of the preset's file."""
+    for line in _text(name).splitlines():
+        if line.startswith("#"):
+            return line.lstrip("# ").strip()
+    return ""

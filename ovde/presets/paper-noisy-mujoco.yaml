@@ -1,0 +1,8 @@
+# Noisy MuJoCo protocol (Section 5.3, Appendix E.6): horizon 100, steps per epoch = horizon.
+# Pass --env ovde/Noisy<Task>-v0. For Appendix E.6's longer horizons set both
+# --set env_kwargs.horizon=H and --set steps_per_epoch=H.
+env_kwargs:
+  horizon: 100
+steps_per_epoch: 100
+total_steps: 125000
+buffer_size: 1000000
