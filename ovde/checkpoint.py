@@ -21,6 +21,8 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -112,13 +114,27 @@ def load_checkpoint(path: Path, manifest: dict[str, Any] | None = None) -> dict[
     import io
 
     try:
-        state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # e.g. "Detected pickle protocol 4"
+            state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any failure to parse means a bad file
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        if "weights_only" in str(exc) or "Unsupported global" in str(exc):
-            raise CheckpointError(f"{path}: refused: the file asks to run code when loaded, "
-                                  f"which an ovde checkpoint never does ({msg})") from None
-        raise CheckpointError(f"{path}: checkpoint is truncated or corrupted ({msg})") from None
+        raise CheckpointError(f"{path}: {_explain(exc)}") from None
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not an ovde checkpoint (expected format {FORMAT!r})")
     return state
+
+
+def _explain(exc: Exception) -> str:
+    """One line for a failed ``torch.load``: code refused, or a damaged file."""
+    text = str(exc)
+    glob = re.search(r"Unsupported global: (GLOBAL \S+)", text)
+    if glob:
+        return (f"refused: the file asks to import and call {glob.group(1)} when loaded, "
+                "which an ovde checkpoint never does; nothing from it was run")
+    detail = text.split("WeightsUnpickler error:", 1)[-1] if "WeightsUnpickler" in text else text
+    detail = " ".join(detail.split("Check the documentation")[0].split())
+    if "Weights only load failed" in text:
+        return (f"checkpoint is truncated or corrupted, or holds more than plain data: refused "
+                f"({detail or type(exc).__name__})")
+    return (f"checkpoint is truncated or corrupted "
+            f"({' '.join(detail.split('. ')[0].split())[:200] or type(exc).__name__})")
