@@ -3,7 +3,6 @@ plots, TensorBoard, the non-finite stop, presets, env state round trips and prog
 
 import csv
 import json
-import os
 import random
 import signal
 import subprocess
@@ -296,5 +295,13 @@ def test_api_train_is_the_function(tmp_path):
     assert res.env_steps == 200 and (tmp_path / "api" / "summary.json").exists()
 
 
-if os.name != "posix":  # pragma: no cover
-    pytest.skip("signals and SIGKILL need POSIX", allow_module_level=True)
+
+
+def test_progress_bar_mode_shows_steps_rate_and_eval():
+    buf = StringIO()
+    p = Progress(total=1000, initial=100, mode="bar", stream=buf)
+    p.update(600, 6, 3.25)
+    p.bar.refresh()
+    p.close()
+    text = buf.getvalue()
+    assert "600/1000" in text and "step/s" in text and "eval=3.25" in text
