@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import signal
 import threading
 import time
@@ -151,6 +152,8 @@ class Trainer:
         if config.torch_threads:
             torch.set_num_threads(config.torch_threads)
         if config.deterministic:
+            # cuBLAS needs a fixed workspace for deterministic matmuls (set before first use).
+            os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
             torch.use_deterministic_algorithms(True)
         spec = get_algorithm(config.algo)
 
