@@ -91,7 +91,6 @@ def _train_parser(sub: argparse._SubParsersAction) -> None:
 
 def build_config(args: argparse.Namespace) -> Config:
     """The run's config from the parsed flags (see the module docstring for the order)."""
-    from ovde.config import _from_dict
     from ovde.presets import load_preset
     from ovde.train import load_config_yaml
 
@@ -101,7 +100,7 @@ def build_config(args: argparse.Namespace) -> Config:
         data = _merge(data, load_preset(args.preset))
     if args.config is not None:
         data = _merge(data, load_config_yaml(args.config).to_dict())
-    cfg: Config = _from_dict(Config, data, prefix="")
+    cfg = Config.from_dict(data)
     flags = {"algo": args.algo, "env_id": args.env, "seed": args.seed,
              "total_steps": args.total_steps, "device": args.device}
     cfg = cfg.with_overrides({k: v for k, v in flags.items() if v is not None})
