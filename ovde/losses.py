@@ -5,6 +5,8 @@ Shapes: B batch, E critics, N quantiles (N = 1 for SAC's scalar critics), A acti
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import Tensor
 
@@ -68,6 +70,60 @@ def quantile_huber_loss(quantiles: Tensor, target: Tensor, taus: Tensor,
     weight = (taus[:, None] - (u.detach() < 0).to(u.dtype)).abs()
     per = weight * huber / kappa
     return per.mean(dim=-1).sum(dim=-1).mean(dim=0).sum()
+
+
+class _FusedQuantileHuber(torch.autograd.Function):
+    """The forward value and the gradient w.r.t. the quantiles of ``quantile_huber_loss`` in a
+    few elementwise passes over the pairwise [B, E, N, M] tensor.
+
+    With u = y_i - Z_j, c = clamp(u, -kappa, kappa) and w = |tau_j - 1{u < 0}|:
+    L_kappa(u) = c (u - c / 2) and L_kappa'(u) = c. Since sign(c) = sign(u),
+    g = w c = tau_j c + (1 - 2 tau_j) min(c, 0), and
+
+        loss = s sum g (u - c / 2),    dloss / dZ_j = -s sum_i g_ij,    s = 1 / (B M kappa).
+
+    Six elementwise passes (sub, two clamps, mul, addcmul, add) and two reductions, against
+    about twenty forward and backward kernels through autograd for the reference.
+    """
+
+    @staticmethod
+    def forward(ctx: Any, quantiles: Tensor, target: Tensor, taus: Tensor,  # noqa: D102
+                kappa: float) -> Tensor:
+        b = quantiles.shape[0]
+        m = target.shape[1]
+        tau = taus[:, None]  # [N, 1]: tau_j along the predicted-quantile axis
+        u = target[:, None, None, :] - quantiles[..., :, None]  # [B, E, N, M]
+        c = u.clamp(-kappa, kappa)
+        g = u.clamp(-kappa, 0.0).mul_(1.0 - 2.0 * tau).addcmul_(tau, c)  # w c
+        scale = 1.0 / (b * m * kappa)
+        loss = torch.dot(g.reshape(-1), u.add_(c, alpha=-0.5).reshape(-1)) * scale
+        ctx.save_for_backward(g.sum(dim=-1).mul_(-scale))
+        return loss
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx: Any, grad_out: Tensor) -> tuple[Tensor | None, ...]:  # noqa: D102
+        (grad,) = ctx.saved_tensors
+        return grad * grad_out, None, None, None
+
+
+def fused_quantile_huber_loss(quantiles: Tensor, target: Tensor, taus: Tensor,
+                              kappa: float = 1.0) -> Tensor:
+    """``quantile_huber_loss`` (Eq. 2) with a hand-derived backward; the same value and
+    gradient w.r.t. ``quantiles`` up to float rounding (the sums are reassociated), no gradient
+    into ``target`` or ``taus``. Shapes as there. Not twice differentiable.
+
+    DSAC's critic step uses this one (issue 5: the pairwise tensor's elementwise kernels were
+    the largest cost of a small update); tests/test_fast_path.py pins it to the reference.
+    """
+    if quantiles.dim() != 3 or target.dim() != 2 or target.shape[0] != quantiles.shape[0]:
+        raise ValueError(
+            f"quantiles must be [B, E, N] and target [B, M]; got {tuple(quantiles.shape)} and "
+            f"{tuple(target.shape)}"
+        )
+    if taus.shape != (quantiles.shape[-1],):
+        raise ValueError(f"taus must be [N={quantiles.shape[-1]}]; got {tuple(taus.shape)}")
+    return _FusedQuantileHuber.apply(quantiles, target.detach(), taus.detach(), float(kappa))
 
 
 def mse_critic_loss(q: Tensor, target: Tensor) -> Tensor:

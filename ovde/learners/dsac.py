@@ -30,4 +30,6 @@ class DSAC(ActorCriticLearner):
 
     def critic_loss(self, quantiles: Tensor, target: Tensor) -> Tensor:
         assert self.taus is not None
-        return losses.quantile_huber_loss(quantiles, target, self.taus, self.config.kappa)
+        # The fused loss: same value and gradient as losses.quantile_huber_loss up to float
+        # rounding, in a few elementwise passes (issue 5; pinned by tests/test_fast_path.py).
+        return losses.fused_quantile_huber_loss(quantiles, target, self.taus, self.config.kappa)

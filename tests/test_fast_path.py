@@ -1,0 +1,94 @@
+"""The fast paths of issue 5 compute the same numbers as the reference pure functions."""
+
+import pytest
+import torch
+
+from ovde import Config, losses
+from ovde.learners import DSAC
+from ovde.replay import Batch
+
+
+def _inputs(b=9, e=2, n=6, kappa=1.0, dtype=torch.float64, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    q = torch.randn(b, e, n, generator=g, dtype=dtype) * 2 * kappa
+    y = torch.randn(b, n, generator=g, dtype=dtype) * 2 * kappa
+    # Put some pairs exactly at, just inside and just outside |u| = kappa, and at u = 0.
+    y[0, :4] = q[0, 0, 0] + torch.tensor([kappa, -kappa, kappa * (1 - 1e-9), -kappa * (1 + 1e-9)],
+                                         dtype=dtype)
+    y[1, 0] = q[1, 1, 2]
+    return q.requires_grad_(True), y
+
+
+@pytest.mark.parametrize("kappa", [1.0, 0.25, 3.0])
+@pytest.mark.parametrize("m", [None, 4])
+def test_fused_quantile_huber_matches_reference_value_and_gradient(kappa, m):
+    q, y = _inputs(kappa=kappa)
+    if m is not None:  # M != N target quantiles
+        y = y[:, :m]
+    taus = losses.quantile_midpoints(q.shape[-1], dtype=q.dtype)
+    ref = losses.quantile_huber_loss(q, y, taus, kappa)
+    (g_ref,) = torch.autograd.grad(ref, q)
+    fast = losses.fused_quantile_huber_loss(q, y, taus, kappa)
+    (g_fast,) = torch.autograd.grad(fast, q)
+    torch.testing.assert_close(fast, ref, rtol=1e-12, atol=1e-14)
+    torch.testing.assert_close(g_fast, g_ref, rtol=1e-12, atol=1e-14)
+    # A scaled upstream gradient scales the result.
+    (g2,) = torch.autograd.grad(3.0 * losses.fused_quantile_huber_loss(q, y, taus, kappa), q)
+    torch.testing.assert_close(g2, 3.0 * g_ref, rtol=1e-12, atol=1e-14)
+
+
+def test_fused_quantile_huber_hand_computed():
+    # B = E = 1, N = M = 2, tau = (1/4, 3/4), kappa = 1, Z = (0, 0), y = (0.5, -2):
+    # j=1 (tau 1/4): u = 0.5 -> 1/4 * 0.125; u = -2 -> 3/4 * (2 - 0.5) = 1.125
+    # j=2 (tau 3/4): u = 0.5 -> 3/4 * 0.125; u = -2 -> 1/4 * 1.5 = 0.375
+    # mean over i then sum over j: (0.03125 + 1.125) / 2 + (0.09375 + 0.375) / 2 = 0.8125
+    q = torch.zeros(1, 1, 2, dtype=torch.float64, requires_grad=True)
+    y = torch.tensor([[0.5, -2.0]], dtype=torch.float64)
+    loss = losses.fused_quantile_huber_loss(q, y, losses.quantile_midpoints(2, dtype=q.dtype))
+    assert loss.item() == pytest.approx(0.8125)
+    # dL/dZ_j = -mean_i w_ij clamp(u_ij): j=1: -(1/4 * 0.5 + 3/4 * -1) / 2 = 0.3125
+    # j=2: -(3/4 * 0.5 + 1/4 * -1) / 2 = -0.0625
+    loss.backward()
+    assert q.grad.flatten().tolist() == pytest.approx([0.3125, -0.0625])
+
+
+def test_fused_quantile_huber_no_gradient_into_target_and_shape_errors():
+    q, y = _inputs()
+    y.requires_grad_(True)
+    taus = losses.quantile_midpoints(q.shape[-1], dtype=q.dtype)
+    losses.fused_quantile_huber_loss(q, y, taus).backward()
+    assert y.grad is None and q.grad is not None
+    with pytest.raises(ValueError, match=r"\[B, E, N\]"):
+        losses.fused_quantile_huber_loss(q[0], y, taus)
+    with pytest.raises(ValueError, match="taus must be"):
+        losses.fused_quantile_huber_loss(q, y, taus[:3])
+
+
+class _ReferenceDSAC(DSAC):
+    """DSAC with the reference autograd quantile Huber loss."""
+
+    def critic_loss(self, quantiles, target):
+        return losses.quantile_huber_loss(quantiles, target, self.taus, self.config.kappa)
+
+
+def _batch(obs_dim=5, act_dim=2, b=64, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return Batch(torch.randn(b, obs_dim, generator=g),
+                 torch.rand(b, act_dim, generator=g) * 2 - 1, torch.randn(b, generator=g) * 3,
+                 torch.randn(b, obs_dim, generator=g), (torch.rand(b, generator=g) < 0.2).float())
+
+
+def test_one_fast_update_equals_the_reference_update():
+    cfg = Config(algo="dsac", hidden_sizes=(32, 32), n_quantiles=8, batch_size=64)
+    fast = DSAC(cfg, 5, 2, torch.Generator().manual_seed(0))
+    ref = _ReferenceDSAC(cfg, 5, 2, torch.Generator().manual_seed(0))
+    for step in range(3):
+        batch = _batch(seed=step)
+        m_fast, m_ref = fast.update(batch), ref.update(batch)
+        for k in m_ref:
+            torch.testing.assert_close(m_fast[k], m_ref[k], rtol=1e-5, atol=1e-6)
+    s_fast, s_ref = fast.state_dict(), ref.state_dict()
+    for name in ("actor", "critics", "target_critics", "target_actor"):
+        for k, v in s_ref[name].items():
+            torch.testing.assert_close(s_fast[name][k], v, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(s_fast["log_entropy_coef"], s_ref["log_entropy_coef"])
