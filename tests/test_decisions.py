@@ -49,3 +49,21 @@ def test_target_entropy_defaults_to_minus_action_dims():
     t = Trainer(Config(algo="dsac", env_id="ovde/GridChaos-v0", **SMALL))
     assert t.learner.target_entropy == -2.0
     assert t.learner.entropy_coef.item() == 1.0  # init_entropy_coef
+
+
+def test_reaching_the_goal_is_stored_as_terminal():
+    # Start on the goal centre with moves of up to 0.1 and 5-step episodes (noise-free): a
+    # random warm-up move ends inside the +/- 0.05 goal box about a quarter of the time, so
+    # the replay holds both goal terminations and 5-step time-limit truncations.
+    kwargs = {"noise": "E", "start_low": [0.5, 0.75], "start_high": [0.5, 0.75],
+              "max_move": 0.1, "max_steps": 5}
+    cfg = Config(algo="dsac", env_id="ovde/GridChaos-v0", env_kwargs=kwargs, seed=0,
+                 learning_starts=400, **SMALL)
+    trainer = Trainer(cfg)
+    trainer.run_epoch()
+    trainer.run_epoch()
+    n = trainer.buffer.size
+    reward, terminated = trainer.buffer.reward[:n], trainer.buffer.terminated[:n]
+    assert (reward == 100.0).sum() > 10 and (reward == 0.0).sum() > 10
+    # Exactly the goal transitions are terminal; time-limit ends are not.
+    assert torch.equal(terminated, (reward == 100.0).float())

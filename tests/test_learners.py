@@ -38,20 +38,44 @@ def test_actor_loss_leaves_critic_gradients_untouched():
     assert all(p.grad is not None for p in learner.actor.parameters())
 
 
+def test_update_actor_step_does_not_touch_critic_gradients():
+    # Inside learner.update: the critic gradients as the critic optimiser saw them must be
+    # what is left on the critics after the actor and temperature steps.
+    learner = _learner(DSAC)
+    seen: list[torch.Tensor] = []
+    original_step = learner.critic_opt.step
+
+    def snapshot_step(*args, **kwargs):
+        seen.extend(p.grad.clone() for p in learner.critics.parameters())
+        return original_step(*args, **kwargs)
+
+    learner.critic_opt.step = snapshot_step
+    learner.update(_batch())
+    assert seen
+    for p, g in zip(learner.critics.parameters(), seen, strict=True):
+        assert torch.equal(p.grad, g)
+
+
 def test_targets_never_get_gradients_and_follow_polyak():
+    tau = 0.1  # not 0.5, where target <- tau online + (1 - tau) target is its own reverse
     for cls in (SAC, DSAC):
-        learner = _learner(cls, tau=0.5)
-        tgt_before = [p.clone() for p in learner.target_critics.parameters()]
+        learner = _learner(cls, tau=tau)
+        with torch.no_grad():  # move the targets away from the online networks first
+            for p in [*learner.target_critics.parameters(),
+                      *(learner.target_actor.parameters() if learner.target_actor else [])]:
+                p.add_(1.0)
+        pairs = [(learner.target_critics, learner.critics)]
+        if learner.target_actor is not None:
+            pairs.append((learner.target_actor, learner.actor))
+        old = [[p.clone() for p in t.parameters()] for t, _ in pairs]
         learner.update(_batch())
-        for p in learner.target_critics.parameters():
-            assert p.grad is None and not p.requires_grad
-        # After one step: target = 0.5 * old_target + 0.5 * new_online.
-        for t_old, t_new, online in zip(tgt_before, learner.target_critics.parameters(),
-                                        learner.critics.parameters(), strict=True):
-            assert torch.allclose(t_new, 0.5 * t_old + 0.5 * online.detach(), atol=1e-6)
-    dsac = _learner(DSAC)
-    assert dsac.target_actor is not None
-    assert all(p.grad is None for p in dsac.target_actor.parameters())
+        for (target, online), olds in zip(pairs, old, strict=True):
+            for t_old, t_new, o in zip(olds, target.parameters(), online.parameters(),
+                                       strict=True):
+                assert t_new.grad is None and not t_new.requires_grad
+                # After one step: target = (1 - tau) * old_target + tau * new_online.
+                assert torch.allclose(t_new, (1 - tau) * t_old + tau * o.detach(), atol=1e-6)
+    assert _learner(DSAC).target_actor is not None
     assert _learner(SAC).target_actor is None
     assert _learner(DSAC, target_policy=False).target_actor is None
 
@@ -80,11 +104,21 @@ def test_fixed_entropy_coef_is_not_learned():
 def test_dsac_critic_shapes_and_state_roundtrip():
     learner = _learner(DSAC)
     assert learner.critics(torch.zeros(4, 3), torch.zeros(4, 2)).shape == (4, 2, 5)
-    state = learner.state_dict()
     other = _learner(DSAC)
+    learner.update(_batch())  # so optimiser moments and the temperature are non-trivial
+    state = learner.state_dict()
     other.load_state_dict(state)
-    for a, b in zip(learner.actor.parameters(), other.actor.parameters(), strict=True):
-        assert torch.equal(a, b)
+    for name in ("actor", "critics", "target_critics", "target_actor"):
+        for a, b in zip(getattr(learner, name).parameters(), getattr(other, name).parameters(),
+                        strict=True):
+            assert torch.equal(a, b), name
+    assert torch.equal(learner.log_entropy_coef, other.log_entropy_coef)
+    # Same state (and the same noise stream, which the trainer checkpoints), same next update.
+    other.generator.set_state(learner.generator.get_state())
+    learner.update(_batch(seed=1))
+    other.update(_batch(seed=1))
+    for a, b in zip(learner.critics.parameters(), other.critics.parameters(), strict=True):
+        assert torch.allclose(a, b)
 
 
 def test_replay_ring_and_sampling():

@@ -162,11 +162,13 @@ class ActorCriticLearner:
         self.actor.load_state_dict(state["actor"])
         self.critics.load_state_dict(state["critics"])
         self.target_critics.load_state_dict(state["target_critics"])
-        self.actor_opt.load_state_dict(state["actor_opt"])
-        self.critic_opt.load_state_dict(state["critic_opt"])
+        # Optimizer.load_state_dict keeps tensors that already have the right dtype and device,
+        # so a state taken from a live learner would share its Adam moments: copy them.
+        self.actor_opt.load_state_dict(copy.deepcopy(state["actor_opt"]))
+        self.critic_opt.load_state_dict(copy.deepcopy(state["critic_opt"]))
         with torch.no_grad():
             self.log_entropy_coef.copy_(state["log_entropy_coef"])
         if self.target_actor is not None:
             self.target_actor.load_state_dict(state["target_actor"])
         if self.auto_entropy:
-            self.entropy_opt.load_state_dict(state["entropy_opt"])
+            self.entropy_opt.load_state_dict(copy.deepcopy(state["entropy_opt"]))
