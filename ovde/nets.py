@@ -91,6 +91,19 @@ class QuantileCritics(nn.Module):
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.n_critics, self.n_quantiles = n_critics, n_quantiles
         self.net = EnsembleMLP(n_critics, obs_dim + act_dim, hidden_sizes, n_quantiles, generator)
+        self._detached: list[Tensor] = []
+        self._detached_ptrs: list[int] = []
+
+    def detached_params(self) -> list[Tensor]:
+        """Detached views of the weights (they share storage, so optimiser steps and
+        ``load_state_dict`` show through), built once and rebuilt only if a parameter's
+        storage moved (e.g. ``.to(device)``): the acting path calls this every env step."""
+        params = self.net.flat_params()
+        ptrs = [p.data_ptr() for p in params]
+        if ptrs != self._detached_ptrs:
+            self._detached = [p.detach() for p in params]
+            self._detached_ptrs = ptrs
+        return self._detached
 
     def forward(self, obs: Tensor, action: Tensor, detached: bool = False) -> Tensor:
         if obs.dim() != 2 or action.dim() != 2 or obs.shape[0] != action.shape[0] \
@@ -100,7 +113,7 @@ class QuantileCritics(nn.Module):
                 f"{tuple(obs.shape)} and {tuple(action.shape)}"
             )
         x = torch.cat([obs, action], dim=-1)
-        params = [p.detach() for p in self.net.flat_params()] if detached else None
+        params = self.detached_params() if detached else None
         return self.net(x, params).transpose(0, 1)  # [E, B, N] -> [B, E, N]
 
 
