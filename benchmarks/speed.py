@@ -455,13 +455,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--algos", nargs="+", default=[*OVDE_ALGOS, *SB3_ALGOS])
     p.add_argument("--hidden", type=int, nargs="+", default=list(HIDDEN))
     p.add_argument("--batch", type=int, default=BATCH)
-    p.add_argument("--compile", action="store_true", help="ovde runs with Config.compile=True")
     p.add_argument("--tiny", action="store_true",
                    help="smoke mode: a few hundred steps, small warm-up, no docs update")
     p.add_argument("--out", type=Path, default=None,
                    help=f"JSON path (default {RESULTS.relative_to(ROOT)}; --tiny: none)")
     p.add_argument("--no-docs", action="store_true")
     args = p.parse_args(argv)
+    args.compile = False  # no torch.compile path yet (docs/benchmarks.md says why)
     if args.tiny:
         args.steps, args.repeats, args.warmup_steps, args.learning_starts = 60, 2, 10, 100
         args.hidden, args.batch, args.envs, args.no_docs = [32, 32], 32, ["ovde/GridChaos-v0"], True
