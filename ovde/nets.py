@@ -42,9 +42,13 @@ class EnsembleMLP(nn.Module):
         for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
             # torch.nn.Linear's default init (Kaiming-uniform with a = sqrt(5)), per member.
             bound = 1.0 / math.sqrt(fan_in)
-            w = torch.empty(n_members, fan_in, fan_out).uniform_(-bound, bound,
-                                                                 generator=generator)
-            b = torch.empty(n_members, 1, fan_out).uniform_(-bound, bound, generator=generator)
+            # Drawn on the generator's device (a CUDA generator cannot fill a CPU tensor), then
+            # kept on the CPU until the owner moves the module.
+            dev = generator.device if generator is not None else None
+            w = torch.empty(n_members, fan_in, fan_out, device=dev).uniform_(
+                -bound, bound, generator=generator).cpu()
+            b = torch.empty(n_members, 1, fan_out, device=dev).uniform_(
+                -bound, bound, generator=generator).cpu()
             self.weights.append(nn.Parameter(w))
             self.biases.append(nn.Parameter(b))
 

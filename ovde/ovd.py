@@ -29,9 +29,9 @@ from torch import Tensor
 _SQRT2 = math.sqrt(2.0)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
-OAC_NORM_EPS = 1e-6
-"""Added to ||g||_Sigma before dividing by it in OAC's shift (the value in OAC's code); with
-g = 0 the shift is 0 instead of NaN."""
+OAC_NORM_EPS = 1e-5
+"""Added to ||g||_Sigma before dividing by it in OAC's shift (OAC's code writes ``10e-6``,
+i.e. 1e-5); with g = 0 the shift is 0 instead of NaN."""
 
 
 # -- Eqs. 11-12: moments of the ensemble of quantile critics -----------------------------------

@@ -5,8 +5,9 @@ reward the learner trains on becomes r + intrinsic_coef * r_int / std(r_int), wh
 r_int(s') = ||f_hat(s') - f(s')||^2 / D is the error of a trained predictor f_hat against a
 fixed random target f, both fed the observation normalised by running statistics and clipped
 to [-5, 5] as in RND. (RND normalises the bonus by a running std of the discounted intrinsic
-return; off-policy there is no such return per transition, so we use the std of r_int.) The bonus is computed on each sampled replay batch with the current
-predictor, so it decays as states become familiar (the off-policy use of RND).
+return; off-policy there is no such return per transition, so we use the std of r_int.)
+The bonus is computed on each sampled replay batch with the current predictor, so it decays
+as states become familiar (the off-policy use of RND).
 """
 
 from __future__ import annotations
