@@ -113,8 +113,9 @@ def test_doac_shift_has_sigma_inverse_norm_sqrt_2_delta():
                                       action_bias=BIAS)
     shift = out.mean - mu
     norm = torch.sqrt((shift * shift / std**2).sum(-1))
+    # sqrt(2 delta) up to the guard: n / (n + 1e-5) with ||g||_Sigma = n of order 1 here
     torch.testing.assert_close(norm, torch.full((5,), math.sqrt(2 * cfg.delta), dtype=F64),
-                               rtol=1e-5, atol=0)
+                               rtol=1e-4, atol=0)
     torch.testing.assert_close(out.diagnostics["shift_norm"], shift.norm(dim=-1))
 
 

@@ -153,10 +153,10 @@ def test_oac_shift_hand_computed():
     shift = ovd.oac_shift(torch.tensor([[3.0, 4.0]], dtype=F64),
                           torch.tensor([[1.0, 2.0]], dtype=F64), 2.0, eps=0.0)
     torch.testing.assert_close(shift, torch.tensor([[0.7022468832, 3.7453167106]], dtype=F64))
-    # the default eps = 1e-6 on the norm changes it by a relative 1e-6 / 8.544
+    # the default eps = 1e-5 on the norm scales it by 8.544 / (8.544 + 1e-5)
     torch.testing.assert_close(ovd.oac_shift(torch.tensor([[3.0, 4.0]], dtype=F64),
                                              torch.tensor([[1.0, 2.0]], dtype=F64), 2.0),
-                               shift, rtol=2e-7, atol=0)
+                               shift * 8.5440037453 / (8.5440037453 + 1e-5), rtol=1e-9, atol=0)
 
 
 def test_oac_shift_has_sigma_inverse_norm_sqrt_2_delta():
@@ -164,10 +164,16 @@ def test_oac_shift_has_sigma_inverse_norm_sqrt_2_delta():
     g = torch.randn(8, 5, generator=gen, dtype=F64) * 10
     std = torch.rand(8, 5, generator=gen, dtype=F64) + 0.1
     delta = 23.53
-    shift = ovd.oac_shift(g, std, delta)
+    shift = ovd.oac_shift(g, std, delta, eps=0.0)
     norm = torch.sqrt((shift * shift / std**2).sum(-1))
     torch.testing.assert_close(norm, torch.full((8,), math.sqrt(2 * delta), dtype=F64),
-                               rtol=1e-6, atol=0)
+                               rtol=1e-12, atol=0)
+    # with the default guard eps the norm is sqrt(2 delta) * n / (n + eps), n = ||g||_Sigma
+    n = torch.sqrt((g * g * std**2).sum(-1))
+    guarded = ovd.oac_shift(g, std, delta)
+    torch.testing.assert_close(torch.sqrt((guarded * guarded / std**2).sum(-1)),
+                               math.sqrt(2 * delta) * n / (n + ovd.OAC_NORM_EPS),
+                               rtol=1e-12, atol=0)
     # zero gradient: zero shift, not NaN
     assert torch.equal(ovd.oac_shift(torch.zeros(1, 2), torch.ones(1, 2), delta),
                        torch.zeros(1, 2))
