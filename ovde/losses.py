@@ -41,6 +41,17 @@ def soft_quantile_target(next_quantiles: Tensor, next_log_prob: Tensor, reward: 
     return reward.unsqueeze(-1) + gamma * not_done * soft_next
 
 
+def _check_quantile_loss_inputs(quantiles: Tensor, target: Tensor, taus: Tensor) -> None:
+    """ValueError with the shapes unless quantiles [B, E, N], target [B, M], taus [N]."""
+    if quantiles.dim() != 3 or target.dim() != 2 or target.shape[0] != quantiles.shape[0]:
+        raise ValueError(
+            f"quantiles must be [B, E, N] and target [B, M]; got {tuple(quantiles.shape)} and "
+            f"{tuple(target.shape)}"
+        )
+    if taus.shape != (quantiles.shape[-1],):
+        raise ValueError(f"taus must be [N={quantiles.shape[-1]}]; got {tuple(taus.shape)}")
+
+
 def quantile_huber_loss(quantiles: Tensor, target: Tensor, taus: Tensor,
                         kappa: float = 1.0) -> Tensor:
     """Eq. 2 with the Huber threshold kappa (QR-DQN): the sum over the E critics of
@@ -56,13 +67,7 @@ def quantile_huber_loss(quantiles: Tensor, target: Tensor, taus: Tensor,
     (rho_{tau_i} with delta_ij = y_i - Z_j); the quantile-regression loss is only consistent when
     the fraction belongs to the quantile being fitted, so tau_j goes with Z_j, as in QR-DQN.
     """
-    if quantiles.dim() != 3 or target.dim() != 2 or target.shape[0] != quantiles.shape[0]:
-        raise ValueError(
-            f"quantiles must be [B, E, N] and target [B, M]; got {tuple(quantiles.shape)} and "
-            f"{tuple(target.shape)}"
-        )
-    if taus.shape != (quantiles.shape[-1],):
-        raise ValueError(f"taus must be [N={quantiles.shape[-1]}]; got {tuple(taus.shape)}")
+    _check_quantile_loss_inputs(quantiles, target, taus)
     target = target.detach()
     u = target[:, None, None, :] - quantiles[..., :, None]  # [B, E, N_pred, M]
     abs_u = u.abs()
@@ -116,13 +121,7 @@ def fused_quantile_huber_loss(quantiles: Tensor, target: Tensor, taus: Tensor,
     DSAC's critic step uses this one (issue 5: the pairwise tensor's elementwise kernels were
     the largest cost of a small update); tests/test_fast_path.py pins it to the reference.
     """
-    if quantiles.dim() != 3 or target.dim() != 2 or target.shape[0] != quantiles.shape[0]:
-        raise ValueError(
-            f"quantiles must be [B, E, N] and target [B, M]; got {tuple(quantiles.shape)} and "
-            f"{tuple(target.shape)}"
-        )
-    if taus.shape != (quantiles.shape[-1],):
-        raise ValueError(f"taus must be [N={quantiles.shape[-1]}]; got {tuple(taus.shape)}")
+    _check_quantile_loss_inputs(quantiles, target, taus)
     return _FusedQuantileHuber.apply(quantiles, target.detach(), taus.detach(), float(kappa))
 
 
