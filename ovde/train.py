@@ -188,9 +188,6 @@ class Trainer:
         self.episode_return = 0.0
         self.metrics: list[dict[str, float]] = []
         self.wall_s = 0.0
-        self.visits: list[np.ndarray] = []
-        """Observations visited in the current epoch (only when ``record_visits``)."""
-        self.record_visits = False
         self.visit_counts: np.ndarray | None = (
             np.zeros((VISIT_BINS, VISIT_BINS), dtype=np.int64)
             if isinstance(self.env.unwrapped, GridChaos) else None)
@@ -253,8 +250,6 @@ class Trainer:
             next_obs, reward, terminated, truncated, info = self.env.step(
                 self.to_env_action(action))
             self.buffer.add(self.obs, action, float(reward), next_obs, bool(terminated))
-            if self.record_visits:
-                self.visits.append(np.asarray(self.obs, dtype=np.float32))
             self.episode_return += float(reward)
             self.obs = next_obs
             self.env_steps += 1
