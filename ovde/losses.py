@@ -97,6 +97,9 @@ class _FusedQuantileHuber(torch.autograd.Function):
         b = quantiles.shape[0]
         m = target.shape[1]
         tau = taus[:, None]  # [N, 1]: tau_j along the predicted-quantile axis
+        # The critics' [B, E, N] is a transpose of [E, B, N]: made contiguous (a small copy),
+        # u is laid out row-major, so the reshapes below are views, not [B, E, N, M] copies.
+        quantiles = quantiles.contiguous()
         u = target[:, None, None, :] - quantiles[..., :, None]  # [B, E, N, M]
         c = u.clamp(-kappa, kappa)
         g = u.clamp(-kappa, 0.0).mul_(1.0 - 2.0 * tau).addcmul_(tau, c)  # w c
