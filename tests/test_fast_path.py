@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from ovde import Config, losses
-from ovde.learners import DSAC
+from ovde.learners import DSAC, SAC, base
 from ovde.replay import Batch
 
 
@@ -92,3 +92,42 @@ def test_one_fast_update_equals_the_reference_update():
         for k, v in s_ref[name].items():
             torch.testing.assert_close(s_fast[name][k], v, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(s_fast["log_entropy_coef"], s_ref["log_entropy_coef"])
+
+
+@pytest.mark.parametrize("cls", [DSAC, SAC])
+def test_fast_adam_and_merged_actor_temperature_are_bit_identical(cls, monkeypatch):
+    cfg = Config(algo=cls.name, hidden_sizes=(16, 16), n_quantiles=4, batch_size=32)
+    states = {}
+    for fast in (True, False):
+        monkeypatch.setattr(base, "FAST_ADAM", fast)
+        monkeypatch.setattr(base, "MERGE_ACTOR_TEMPERATURE", fast)
+        learner = cls(cfg, 5, 2, torch.Generator().manual_seed(0))
+        metrics = [learner.update(_batch(b=32, seed=step)) for step in range(4)]
+        states[fast] = (metrics, learner.state_dict())
+    (m_fast, s_fast), (m_ref, s_ref) = states[True], states[False]
+    for a, b in zip(m_fast, m_ref, strict=True):
+        assert a.keys() == b.keys()
+        for k in a:
+            assert torch.equal(a[k], b[k]), k
+    for name in ("actor", "critics", "target_critics", "log_entropy_coef"):
+        ref = s_ref[name] if isinstance(s_ref[name], dict) else {"": s_ref[name]}
+        got = s_fast[name] if isinstance(s_fast[name], dict) else {"": s_fast[name]}
+        for k, v in ref.items():
+            assert torch.equal(got[k], v), (name, k)
+    for name in ("actor_opt", "critic_opt", "entropy_opt"):
+        for i, st in s_ref[name]["state"].items():
+            for k, v in st.items():
+                assert torch.equal(s_fast[name]["state"][i][k], v), (name, i, k)
+
+
+def test_fused_quantile_huber_same_numbers_for_a_transposed_input():
+    # The critics hand the loss a [B, E, N] transpose of [E, B, N]; the result must not depend
+    # on the layout (the loss makes it contiguous before building the pairwise tensor).
+    q, y = _inputs(dtype=torch.float32)
+    q_t = q.detach().transpose(0, 1).contiguous().transpose(0, 1).requires_grad_(True)
+    assert not q_t.is_contiguous()
+    taus = losses.quantile_midpoints(q.shape[-1], dtype=q.dtype)
+    a = losses.fused_quantile_huber_loss(q, y, taus)
+    b = losses.fused_quantile_huber_loss(q_t, y, taus)
+    (ga,), (gb,) = torch.autograd.grad(a, q), torch.autograd.grad(b, q_t)
+    assert torch.equal(a, b) and torch.equal(ga, gb)

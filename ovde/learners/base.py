@@ -11,6 +11,7 @@ import copy
 from typing import Any
 
 import torch
+import torch.optim.optimizer as _torch_optimizer
 from torch import Tensor
 
 from ovde import losses
@@ -18,11 +19,90 @@ from ovde.config import Config
 from ovde.nets import QuantileCritics, TanhGaussianActor, tanh_gaussian_sample
 from ovde.replay import Batch
 
+#: Step fused Adam through ``_fast_adam_step`` (issue 5); False: ``torch.optim.Adam.step``.
+FAST_ADAM = True
+#: One backward and one fused Adam call for the actor and temperature steps (issue 5).
+MERGE_ACTOR_TEMPERATURE = True
+
+
+class FastAdam(torch.optim.Adam):
+    """``torch.optim.Adam(fused=True)`` whose ``step()`` calls the same fused kernel directly.
+
+    ``Adam.step`` spends most of its time in Python around the one ``_fused_adam_`` kernel
+    (the step hooks and profiler wrapper, ``_init_group``, grouping by device and dtype). Once
+    every parameter's state exists and the settings are the plain ones (one group, no
+    amsgrad / maximize / capturable / differentiable, float lr, no hooks), ``step`` does what
+    ``torch.optim.adam._fused_adam`` does: ``_foreach_add_(steps, 1)`` then ``_fused_adam_``
+    with the same arguments, so the numbers are bit-identical. Otherwise (the first step
+    builds the state) it is ``Adam.step``. State dicts are ``Adam``'s.
+    """
+
+    def _fast_lists(self) -> tuple[tuple[float, ...], list[list[Tensor]]] | None:
+        """(lr, beta1, beta2, weight_decay, eps) and [params, grads, m, v, steps], or None
+        where the direct call would not be exactly ``Adam.step``."""
+        if not FAST_ADAM or len(self.param_groups) != 1 or self._optimizer_step_pre_hooks \
+                or self._optimizer_step_post_hooks \
+                or _torch_optimizer._global_optimizer_pre_hooks \
+                or _torch_optimizer._global_optimizer_post_hooks:
+            return None
+        group = self.param_groups[0]
+        if not group.get("fused") or group["amsgrad"] or group["maximize"] \
+                or group["differentiable"] or group["capturable"] \
+                or group.get("decoupled_weight_decay", False) or isinstance(group["lr"], Tensor):
+            return None
+        lists: list[list[Tensor]] = [[], [], [], [], []]
+        for p in group["params"]:
+            if p.grad is None:
+                continue
+            state = self.state.get(p)
+            if not state or p.grad.is_sparse or p.dtype != torch.float32 \
+                    or p.device.type != "cpu":
+                return None
+            for lst, t in zip(lists, (p, p.grad, state["exp_avg"], state["exp_avg_sq"],
+                                      state["step"]), strict=True):
+                lst.append(t)
+        beta1, beta2 = group["betas"]
+        return (group["lr"], beta1, beta2, group["weight_decay"], group["eps"]), lists
+
+    def step(self, closure: Any = None) -> Any:  # noqa: D102
+        if closure is None and _fast_adam_step([self]):
+            return None
+        return super().step(closure)
+
+
+def _fast_adam_step(opts: list[torch.optim.Optimizer]) -> bool:
+    """One ``_fused_adam_`` call for all of ``opts`` (the kernel is elementwise per tensor, so
+    concatenating the optimisers' lists changes no number) if they allow the direct call and
+    share their settings; False, having done nothing, otherwise."""
+    parts = [o._fast_lists() if isinstance(o, FastAdam) else None for o in opts]
+    if any(p is None for p in parts) or any(p[0] != parts[0][0] for p in parts):  # type: ignore[index]
+        return False
+    (lr, beta1, beta2, weight_decay, eps), lists = parts[0]  # type: ignore[misc]
+    for _, more in parts[1:]:  # type: ignore[misc]
+        for lst, extra in zip(lists, more, strict=True):
+            lst += extra
+    params, grads, exp_avgs, exp_avg_sqs, steps = lists
+    if params:
+        with torch.no_grad():
+            torch._foreach_add_(steps, 1)
+            torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False,
+                               lr=lr, beta1=beta1, beta2=beta2, weight_decay=weight_decay,
+                               eps=eps, maximize=False, grad_scale=None, found_inf=None)
+    return True
+
+
+def step_together(*opts: torch.optim.Optimizer) -> None:
+    """``o.step()`` for each of ``opts``, as one fused kernel call where ``_fast_adam_step``
+    allows it (the optimisers' parameters must be disjoint, as they are here)."""
+    if not _fast_adam_step(list(opts)):
+        for o in opts:
+            o.step()
+
 
 def make_adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
     """Adam with the fused kernel (one kernel for all tensors); foreach where fused is missing."""
     try:
-        return torch.optim.Adam(params, lr=lr, fused=True)
+        return FastAdam(params, lr=lr, fused=True)
     except (RuntimeError, TypeError):  # pragma: no cover - depends on the build
         return torch.optim.Adam(params, lr=lr, foreach=True)
 
@@ -122,19 +202,28 @@ class ActorCriticLearner:
         action, log_prob = tanh_gaussian_sample(mean, std, noise)
         q_pi = self.critics(batch.obs, action, detached=True)
         actor_loss = losses.actor_loss(q_pi, log_prob, alpha)
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        self.actor_opt.step()
-
-        # Temperature (SAC v2).
         metrics = {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(),
                    "entropy": -log_prob.detach().mean(), "q_mean": q.detach().mean()}
-        if self.auto_entropy:
+        self.actor_opt.zero_grad(set_to_none=True)
+        if self.auto_entropy and MERGE_ACTOR_TEMPERATURE:
+            # Temperature (SAC v2) with the actor: the two losses share no parameter (alpha is
+            # detached in the actor loss, log pi in the temperature loss), so one backward of
+            # the sum gives each exactly its own gradient, and one fused Adam call steps both.
             t_loss = losses.temperature_loss(self.log_entropy_coef, log_prob, self.target_entropy)
             self.entropy_opt.zero_grad(set_to_none=True)
-            t_loss.backward()
-            self.entropy_opt.step()
+            (actor_loss + t_loss).backward()
+            step_together(self.actor_opt, self.entropy_opt)
             metrics["entropy_coef_loss"] = t_loss.detach()
+        else:
+            actor_loss.backward()
+            self.actor_opt.step()
+            if self.auto_entropy:  # Temperature (SAC v2).
+                t_loss = losses.temperature_loss(self.log_entropy_coef, log_prob,
+                                                 self.target_entropy)
+                self.entropy_opt.zero_grad(set_to_none=True)
+                t_loss.backward()
+                self.entropy_opt.step()
+                metrics["entropy_coef_loss"] = t_loss.detach()
         metrics["entropy_coef"] = alpha
 
         # Polyak averaging of target critics and (DSAC) target policy, Algorithm 2 l. 18-19.
