@@ -54,7 +54,9 @@ class EnsembleMLP(nn.Module):
 
     def forward(self, x: Tensor, params: list[Tensor] | None = None) -> Tensor:
         if params is None:
-            ws, bs = list(self.weights), list(self.biases)
+            # ParameterList's own iteration goes through __getitem__ and a string-index check
+            # per entry (~200 us per DSAC update in all); its _parameters dict is the same list.
+            ws, bs = list(self.weights._parameters.values()), list(self.biases._parameters.values())
         else:
             n = len(self.weights)
             ws, bs = params[:n], params[n:]
@@ -73,7 +75,9 @@ class EnsembleMLP(nn.Module):
         for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
             h = torch.baddbmm(b, h, w)
             if i < last:
-                h = torch.relu(h)
+                # In place on baddbmm's fresh output (its backward does not read it; ReLU's
+                # reads the result either way): no extra [E, B, H] buffer per layer.
+                h = torch.relu_(h)
         return h
 
     def flat_params(self) -> list[Tensor]:

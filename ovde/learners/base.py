@@ -37,6 +37,12 @@ class FastAdam(torch.optim.Adam):
     builds the state) it is ``Adam.step``. State dicts are ``Adam``'s.
     """
 
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # The direct call handles dense float32 CPU tensors of one device and dtype, as here.
+        self._plain_params = all(p.dtype == torch.float32 and p.device.type == "cpu"
+                                 for g in self.param_groups for p in g["params"])
+
     def _fast_lists(self) -> tuple[tuple[float, ...], list[list[Tensor]]] | None:
         """(lr, beta1, beta2, weight_decay, eps) and [params, grads, m, v, steps], or None
         where the direct call would not be exactly ``Adam.step``."""
@@ -50,19 +56,34 @@ class FastAdam(torch.optim.Adam):
                 or group["differentiable"] or group["capturable"] \
                 or group.get("decoupled_weight_decay", False) or isinstance(group["lr"], Tensor):
             return None
+        if not self._plain_params:
+            return None
         lists: list[list[Tensor]] = [[], [], [], [], []]
+        params, grads, exp_avgs, exp_avg_sqs, steps = lists
         for p in group["params"]:
-            if p.grad is None:
+            grad = p.grad
+            if grad is None:
                 continue
             state = self.state.get(p)
-            if not state or p.grad.is_sparse or p.dtype != torch.float32 \
-                    or p.device.type != "cpu":
+            if not state or grad.layout != torch.strided:
                 return None
-            for lst, t in zip(lists, (p, p.grad, state["exp_avg"], state["exp_avg_sq"],
-                                      state["step"]), strict=True):
-                lst.append(t)
+            params.append(p)
+            grads.append(grad)
+            exp_avgs.append(state["exp_avg"])
+            exp_avg_sqs.append(state["exp_avg_sq"])
+            steps.append(state["step"])
         beta1, beta2 = group["betas"]
         return (group["lr"], beta1, beta2, group["weight_decay"], group["eps"]), lists
+
+    def zero_grad(self, set_to_none: bool = True) -> None:  # noqa: D102
+        # Optimizer.zero_grad(set_to_none=True) sets each .grad to None inside a profiler
+        # record_function; the plain loop is the same without the ~12 us of Python around it.
+        if not (FAST_ADAM and set_to_none):
+            super().zero_grad(set_to_none)
+            return
+        for group in self.param_groups:
+            for p in group["params"]:
+                p.grad = None
 
     def step(self, closure: Any = None) -> Any:  # noqa: D102
         if closure is None and _fast_adam_step([self]):
