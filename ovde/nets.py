@@ -55,7 +55,7 @@ class EnsembleMLP(nn.Module):
     def forward(self, x: Tensor, params: list[Tensor] | None = None) -> Tensor:
         if params is None:
             # ParameterList's own iteration goes through __getitem__ and a string-index check
-            # per entry (~200 us per DSAC update in all); its _parameters dict is the same list.
+            # per entry (13 us against 2.5 us per forward); its _parameters dict is the list.
             ws, bs = list(self.weights._parameters.values()), list(self.biases._parameters.values())
         else:
             n = len(self.weights)
