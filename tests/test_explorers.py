@@ -378,3 +378,17 @@ def test_docs_example_runs():
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "docs/explorers.md must hold a python example"
     exec(compile(blocks[0], "docs/explorers.md", "exec"), {})
+
+
+@pytest.mark.parametrize("z_pi", ["gaussian", "quantile"])
+def test_paper_shift_scales_with_the_returns(z_pi):
+    # Eq. 17 is not normalised: scaling every quantile by c scales z-bar by c and leaves Phi
+    # (a ratio of scaled quantities) and m unchanged, so the shift scales by c (docs/explorers.md).
+    obs, mu, std = _inputs(b=4)
+    critic = SmoothCritic(4, 2)
+    cfg = OVDConfig(z_pi=z_pi, var_eps=1e-12)  # a guard far below the scales compared here
+    base = ovd_explorer.behaviour_mean(obs, mu, std, critic, cfg).mean - mu
+    scaled = ovd_explorer.behaviour_mean(obs, mu, std, lambda o, a: 100.0 * critic(o, a),
+                                         cfg).mean - mu
+    torch.testing.assert_close(scaled, 100.0 * base, rtol=1e-6, atol=1e-12)
+    assert base.abs().max() > 0
