@@ -15,7 +15,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -110,7 +110,6 @@ class RunResult:
     run_dir: Path | None = None
     wall_s: float = 0.0
     env_steps: int = 0
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def final_eval_return(self) -> float:

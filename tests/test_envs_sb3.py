@@ -15,6 +15,7 @@ def _train(env_id: str) -> None:
     model = sb3.SAC("MlpPolicy", env, learning_starts=50, batch_size=32, buffer_size=1_000,
                     policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
     model.learn(total_timesteps=300)
+    assert model.num_timesteps == 300 and model._n_updates > 0  # it stepped and trained
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
