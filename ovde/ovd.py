@@ -20,6 +20,7 @@ Conventions fixed here (docs/explorers.md gives the reasons):
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -126,6 +127,17 @@ def gaussian_pdf(x: Tensor, mean: Tensor, std: Tensor) -> Tensor:
     return torch.exp(-0.5 * t * t) * _INV_SQRT_2PI / std
 
 
+@functools.lru_cache(maxsize=32)
+def _segment_masses(n: int, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """[N+1] the masses of the CDF's segments: 1/(2N), 1/N, ..., 1/N, 1/(2N). A constant,
+    built once per (N, dtype, device) (two item assignments cost ~40 us per explorer call);
+    callers must not modify it. Made outside inference mode so autograd may save it."""
+    with torch.inference_mode(False):
+        mass = torch.full((n + 1,), 1.0 / n, dtype=dtype, device=device)
+        mass[0] = mass[-1] = 0.5 / n
+    return mass
+
+
 def _quantile_cdf_knots(atoms: Tensor, min_spacing: float) -> tuple[Tensor, Tensor, Tensor]:
     """Left knots [B, N+1], widths [B, N+1] and masses [N+1] of the piecewise-linear CDF."""
     n = atoms.shape[-1]
@@ -139,9 +151,7 @@ def _quantile_cdf_knots(atoms: Tensor, min_spacing: float) -> tuple[Tensor, Tens
     widths = (knots[:, 1:] - knots[:, :-1]).clamp_min(min_spacing)
     # CDF values at the knots: 0, tau_1, ..., tau_N, 1 with tau_i = (2i - 1) / (2N); the mass of
     # each segment is their difference: 1/(2N), 1/N, ..., 1/N, 1/(2N).
-    mass = torch.full((n + 1,), 1.0 / n, dtype=atoms.dtype, device=atoms.device)
-    mass[0] = mass[-1] = 0.5 / n
-    return knots[:, :-1], widths, mass
+    return knots[:, :-1], widths, _segment_masses(n, atoms.dtype, atoms.device)
 
 
 def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
@@ -165,18 +175,31 @@ def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
     Returns:
         [B, K] values in [0, 1] (up to float rounding of the summed masses, ~1e-7 in float32).
     """
-    left, widths, mass = _quantile_cdf_knots(atoms, min_spacing)
-    ramp = ((x.unsqueeze(-1) - left.unsqueeze(1)) / widths.unsqueeze(1)).clamp(0.0, 1.0)
-    return (ramp * mass).sum(dim=-1)
+    return quantile_cdf_pdf(x, atoms, min_spacing, pdf=False)[0]
 
 
 def quantile_pdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
     """The slope of ``quantile_cdf`` in x: mass_j / w_j on the segment j that holds x, 0 outside
     the support. Shapes as ``quantile_cdf``: x [B, K], atoms [B, N] -> [B, K]."""
+    pdf = quantile_cdf_pdf(x, atoms, min_spacing)[1]
+    assert pdf is not None
+    return pdf
+
+
+def quantile_cdf_pdf(x: Tensor, atoms: Tensor, min_spacing: float,
+                     pdf: bool = True) -> tuple[Tensor, Tensor | None]:
+    """(``quantile_cdf``, ``quantile_pdf``) from one computation of the knots (the sort, the
+    cat and the [B, K, N+1] offsets are shared; the same kernels, so the same numbers as the
+    two functions). ``pdf=False`` skips the pdf and returns None in its place.
+    Shapes as ``quantile_cdf``."""
     left, widths, mass = _quantile_cdf_knots(atoms, min_spacing)
     d = x.unsqueeze(-1) - left.unsqueeze(1)  # [B, K, N+1]
-    inside = (d >= 0) & (d < widths.unsqueeze(1))
-    return (inside.to(x.dtype) * mass / widths.unsqueeze(1)).sum(dim=-1)
+    w = widths.unsqueeze(1)
+    cdf = ((d / w).clamp(0.0, 1.0) * mass).sum(dim=-1)
+    if not pdf:
+        return cdf, None
+    inside = (d >= 0) & (d < w)
+    return cdf, (inside.to(x.dtype) * mass / w).sum(dim=-1)
 
 
 # -- Eqs. 9, 15, 23: the objective and its multipliers ------------------------------------------
@@ -242,8 +265,7 @@ def ovd_terms(quantiles: Tensor, noise: Tensor | None, *, beta: float, c: float,
     elif z_pi == "quantile":
         atoms = quantile_zpi_atoms(quantiles, pessimistic)
         spacing = math.sqrt(var_eps)
-        phi = quantile_cdf(z_bar, atoms, spacing)
-        pdf = quantile_pdf(z_bar, atoms, spacing)
+        phi, pdf = quantile_cdf_pdf(z_bar, atoms, spacing)
     else:
         raise ValueError(f"z_pi={z_pi!r}: must be 'gaussian' or 'quantile'")
     return OVDTerms(mom.mu, mom.sigma_epistemic, mom.sigma_aleatoric, z_bar, phi, pdf,

@@ -201,3 +201,24 @@ def test_ovd_terms_and_surrogate_reject_unknown_modes():
     terms = ovd.ovd_terms(q, None, beta=1.0, c=0.5)
     with pytest.raises(ValueError, match="ovd_gradient='nope'"):
         ovd.ovd_surrogate(terms, "nope")
+
+
+def test_quantile_cdf_pdf_shares_the_knots_and_its_cached_masses_stay_differentiable():
+    # quantile_cdf / quantile_pdf are the two halves of quantile_cdf_pdf, which builds the
+    # knots once; the segment masses are cached per (N, dtype, device), so the cache must not
+    # hand an inference-mode tensor to autograd when it was first filled inside the loop's
+    # inference_mode (autograd cannot save inference tensors for backward).
+    ovd._segment_masses.cache_clear()
+    gen = torch.Generator().manual_seed(5)
+    atoms = torch.randn(2, 7, generator=gen, dtype=F64)
+    x = torch.randn(2, 3, generator=gen, dtype=F64)
+    with torch.inference_mode():
+        cdf_inf, pdf_inf = ovd.quantile_cdf_pdf(x, atoms, 1e-3)
+    mass = ovd._segment_masses(7, F64, atoms.device)
+    assert not mass.is_inference()
+    torch.testing.assert_close(mass, torch.tensor([1 / 14] + [1 / 7] * 6 + [1 / 14], dtype=F64))
+    cdf_only, none = ovd.quantile_cdf_pdf(x, atoms, 1e-3, pdf=False)
+    assert none is None
+    assert torch.equal(cdf_only, cdf_inf) and torch.equal(ovd.quantile_pdf(x, atoms, 1e-3), pdf_inf)
+    xg, ag = x.clone().requires_grad_(True), atoms.clone().requires_grad_(True)
+    assert torch.autograd.gradcheck(lambda x_, a_: ovd.quantile_cdf(x_, a_, 1e-3), (xg, ag))
