@@ -8,6 +8,7 @@ modules (DESIGN.md section 8). The same module with E = 1 is the actor's trunk.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 from torch import Tensor, nn
@@ -85,6 +86,48 @@ class EnsembleMLP(nn.Module):
         return [*self.weights, *self.biases]
 
 
+class _InputGradMLP(torch.autograd.Function):
+    """An ensemble MLP with fixed (detached) weights as one autograd node: x [B, in] ->
+    [E, B, out], differentiable in x only.
+
+    The forward is ``EnsembleMLP.forward`` under no_grad, keeping each ReLU output; the
+    backward is the chain autograd would run for ``forward(x, detached weights)``, in the same
+    kernels and order: per layer from the last, ``bmm(g, W^T)`` then ``threshold_backward``
+    against the ReLU output, and a sum over the members for the shared input. The values
+    and the input gradient are therefore the same numbers (tests/test_nets.py checks
+    ``torch.equal``); the graph is one node instead of about ten, which is most of the cost of
+    an explorer's gradient at one state (issue 5).
+    """
+
+    @staticmethod
+    def forward(ctx: Any, x: Tensor, n_members: int, *params: Tensor) -> Tensor:  # noqa: D102
+        n = len(params) // 2
+        ws, bs = params[:n], params[n:]
+        h = x.unsqueeze(0).expand(n_members, -1, -1)
+        relu_outputs = []
+        for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
+            h = torch.baddbmm(b, h, w)
+            if i < n - 1:
+                h = torch.relu_(h)
+                relu_outputs.append(h)
+        ctx.save_for_backward(*ws, *relu_outputs)
+        ctx.n_layers = n
+        return h
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx: Any, grad_out: Tensor) -> tuple[Tensor | None, ...]:  # noqa: D102
+        saved = ctx.saved_tensors
+        n = ctx.n_layers
+        ws, relu_outputs = saved[:n], saved[n:]
+        g = grad_out
+        for i in range(n - 1, -1, -1):
+            if i < n - 1:
+                g = torch.ops.aten.threshold_backward(g, relu_outputs[i], 0)
+            g = g.bmm(ws[i].transpose(1, 2))
+        return (g.sum(dim=0), None, *([None] * (2 * n)))
+
+
 class QuantileCritics(nn.Module):
     """E critics Z(s, a; theta_k) with N quantile outputs each (N = 1: scalar Q critics).
 
@@ -114,15 +157,28 @@ class QuantileCritics(nn.Module):
         return self._detached
 
     def forward(self, obs: Tensor, action: Tensor, detached: bool = False) -> Tensor:
+        self._check_inputs(obs, action)
+        x = torch.cat([obs, action], dim=-1)
+        params = self.detached_params() if detached else None
+        return self.net(x, params).transpose(0, 1)  # [E, B, N] -> [B, E, N]
+
+    def action_grad_forward(self, obs: Tensor, action: Tensor) -> Tensor:
+        """``forward(obs, action, detached=True)`` as one autograd node (``_InputGradMLP``):
+        the same quantiles [B, E, N] and the same gradient w.r.t. the inputs, no weight
+        gradients, not twice differentiable. The explorers' critic at one state per env step
+        (``ActorCriticLearner.critic_fn``)."""
+        self._check_inputs(obs, action)
+        x = torch.cat([obs, action], dim=-1)
+        out = _InputGradMLP.apply(x, self.n_critics, *self.detached_params())
+        return out.transpose(0, 1)
+
+    def _check_inputs(self, obs: Tensor, action: Tensor) -> None:
         if obs.dim() != 2 or action.dim() != 2 or obs.shape[0] != action.shape[0] \
                 or obs.shape[1] != self.obs_dim or action.shape[1] != self.act_dim:
             raise ValueError(
                 f"critics expect obs [B, {self.obs_dim}] and action [B, {self.act_dim}]; got "
                 f"{tuple(obs.shape)} and {tuple(action.shape)}"
             )
-        x = torch.cat([obs, action], dim=-1)
-        params = self.detached_params() if detached else None
-        return self.net(x, params).transpose(0, 1)  # [E, B, N] -> [B, E, N]
 
 
 class TanhGaussianActor(nn.Module):

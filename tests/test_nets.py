@@ -52,3 +52,34 @@ def test_actor_outputs_and_log_prob_match_torch_distributions():
     # Standard normal at 0 in 1-d: log N(0) = -0.5 log(2 pi); tanh'(0) = 1.
     _, lp = tanh_gaussian_sample(torch.zeros(1, 1), torch.ones(1, 1), torch.zeros(1, 1))
     assert lp.item() == pytest.approx(-0.5 * math.log(2 * math.pi), abs=1e-6)
+
+
+@pytest.mark.parametrize("b", [1, 7])
+def test_action_grad_forward_is_detached_forward_with_one_graph_node(b):
+    # The explorers' critic: the same quantiles and the same input gradient, bit for bit, as
+    # forward(detached=True) through autograd, no weight gradient, and one graph node.
+    gen = torch.Generator().manual_seed(1)
+    c = QuantileCritics(3, 2, (16, 8), n_critics=2, n_quantiles=5, generator=gen)
+    obs = torch.randn(b, 3, generator=gen)
+    cot = torch.randn(b, 2, 5, generator=gen)
+    a1 = torch.randn(b, 2, generator=gen).requires_grad_(True)
+    a2 = a1.detach().clone().requires_grad_(True)
+    ref = c(obs, a1, detached=True)
+    fast = c.action_grad_forward(obs, a2)
+    assert torch.equal(ref, fast)
+    (g_ref,) = torch.autograd.grad(ref, a1, cot)
+    (g_fast,) = torch.autograd.grad(fast, a2, cot)
+    assert torch.equal(g_ref, g_fast) and g_fast.abs().max() > 0
+    assert all(p.grad is None for p in c.parameters())
+    assert type(fast.grad_fn).__name__ == "TransposeBackward0"
+    assert "_InputGradMLP" in type(fast.grad_fn.next_functions[0][0]).__name__
+    with pytest.raises(ValueError, match=r"\(4, 1\)"):
+        c.action_grad_forward(torch.zeros(4, 3), torch.zeros(4, 1))
+
+
+def test_action_grad_forward_matches_finite_differences_in_float64():
+    c = QuantileCritics(3, 2, (6,), n_critics=2, n_quantiles=4,
+                        generator=torch.Generator().manual_seed(2)).double()
+    obs = torch.randn(3, 3, dtype=torch.float64, requires_grad=True)
+    a = torch.randn(3, 2, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(c.action_grad_forward, (obs, a))

@@ -184,8 +184,9 @@ class ActorCriticLearner:
 
     # acting ----------------------------------------------------------------------------
     def critic_fn(self, obs: Tensor, action: Tensor) -> Tensor:
-        """The online critics as an explorer's ``CriticFn``; builds no weight gradients."""
-        return self.critics(obs, action, detached=True)
+        """The online critics as an explorer's ``CriticFn``; builds no weight gradients (one
+        graph node: ``QuantileCritics.action_grad_forward``, the numbers of ``detached=True``)."""
+        return self.critics.action_grad_forward(obs, action)
 
     @property
     def entropy_coef(self) -> Tensor:
