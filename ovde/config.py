@@ -51,8 +51,14 @@ class OVDConfig:
     """Phi is clamped to at least this before log(Phi / C) (numerical guard)."""
     var_eps: float = 1e-6
     """Added to variances before a square root or a division (numerical guard)."""
+    compile: bool = False
+    """torch.compile the per-step math of the "paper" and "pdf" gradients (Eqs. 10-15 and
+    their gradient w.r.t. the quantiles) into one kernel call: ~0.3 ms less per env step on
+    CPU after a one-off compile of several seconds; the same numbers up to float rounding
+    (docs/benchmarks.md). No effect on "full". Needs a C++ compiler (inductor)."""
 
     def validate(self) -> None:
+        _check(isinstance(self.compile, bool), "ovd.compile", self.compile, "must be true or false")
         _check(self.explore_step >= 0, "ovd.explore_step", self.explore_step, "must be >= 0")
         _check(self.beta >= 0, "ovd.beta", self.beta, "must be >= 0")
         _check(self.c > 0, "ovd.c", self.c, "must be > 0")

@@ -127,15 +127,20 @@ def gaussian_pdf(x: Tensor, mean: Tensor, std: Tensor) -> Tensor:
     return torch.exp(-0.5 * t * t) * _INV_SQRT_2PI / std
 
 
+def _build_segment_masses(n: int, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """[N+1] the masses of the CDF's segments: 1/(2N), 1/N, ..., 1/N, 1/(2N)."""
+    mass = torch.full((n + 1,), 1.0 / n, dtype=dtype, device=device)
+    mass[0] = mass[-1] = 0.5 / n
+    return mass
+
+
 @functools.lru_cache(maxsize=32)
 def _segment_masses(n: int, dtype: torch.dtype, device: torch.device) -> Tensor:
-    """[N+1] the masses of the CDF's segments: 1/(2N), 1/N, ..., 1/N, 1/(2N). A constant,
-    built once per (N, dtype, device) (two item assignments cost ~40 us per explorer call);
-    callers must not modify it. Made outside inference mode so autograd may save it."""
+    """``_build_segment_masses``, built once per (N, dtype, device) (its two item assignments
+    cost ~40 us per eager explorer call); callers must not modify it. Made outside inference
+    mode so that autograd may save it."""
     with torch.inference_mode(False):
-        mass = torch.full((n + 1,), 1.0 / n, dtype=dtype, device=device)
-        mass[0] = mass[-1] = 0.5 / n
-    return mass
+        return _build_segment_masses(n, dtype, device)
 
 
 def _quantile_cdf_knots(atoms: Tensor, min_spacing: float) -> tuple[Tensor, Tensor, Tensor]:
@@ -151,7 +156,8 @@ def _quantile_cdf_knots(atoms: Tensor, min_spacing: float) -> tuple[Tensor, Tens
     widths = (knots[:, 1:] - knots[:, :-1]).clamp_min(min_spacing)
     # CDF values at the knots: 0, tau_1, ..., tau_N, 1 with tau_i = (2i - 1) / (2N); the mass of
     # each segment is their difference: 1/(2N), 1/N, ..., 1/N, 1/(2N).
-    return knots[:, :-1], widths, _segment_masses(n, atoms.dtype, atoms.device)
+    masses = _build_segment_masses if torch.compiler.is_compiling() else _segment_masses
+    return knots[:, :-1], widths, masses(n, atoms.dtype, atoms.device)
 
 
 def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
@@ -290,6 +296,56 @@ def ovd_surrogate(terms: OVDTerms, ovd_gradient: str) -> Tensor:
     if ovd_gradient == "full":
         return terms.objective.mean(dim=-1)
     raise ValueError(f"ovd_gradient={ovd_gradient!r}: must be 'paper', 'pdf' or 'full'")
+
+
+def surrogate_weights(terms: OVDTerms, ovd_gradient: str) -> Tensor:
+    """[B, K] the factor held constant in front of z_bar_k by the "paper" (m_k) and "pdf"
+    (pdf_k * m_k) surrogates of ``ovd_surrogate``; detached."""
+    if ovd_gradient == "paper":
+        return terms.m.detach()
+    if ovd_gradient == "pdf":
+        return (terms.pdf * terms.m).detach()
+    raise ValueError(f"ovd_gradient={ovd_gradient!r}: only 'paper' and 'pdf' hold a weight fixed")
+
+
+def z_bar_cotangent(quantiles: Tensor, terms: OVDTerms, noise: Tensor | None, beta: float,
+                    weights: Tensor) -> Tensor:
+    """d/dZ of sum_b mean_k w_bk z_bar_bk with the weights w held fixed: the gradient of the
+    "paper" and "pdf" surrogates w.r.t. the quantiles, by hand.
+
+    z_bar_k = mu + beta sigma_epi + sigma_ale eps_k (Eqs. 10-12; eps = 0 for K = 1). With
+    Zbar_i = mean_k Z_ik and population variances,
+
+        d mu / dZ_ik = 1 / (E N),
+        d sigma_epi / dZ_ik = (Z_ik - Zbar_i) / (E N sigma_epi),
+        d sigma_ale / dZ_ik = (Zbar_i - mu) / (E N sigma_ale),
+
+    (the sigmas as ``quantile_moments`` returns them, sqrt(var + var_eps)), so with
+    a = mean_k w_k and b = mean_k w_k eps_k,
+
+        cotangent_ik = a / (E N) * (1 + beta (Z_ik - Zbar_i) / sigma_epi)
+                       + b / (E N sigma_ale) * (Zbar_i - mu).
+
+    The same numbers as autograd through ``ovd_terms`` up to float rounding
+    (tests/test_ovd_math.py); the explorer uses it to back-propagate once through the critic
+    with this cotangent instead of through the whole graph of Eqs. 10-15 (issue 5).
+
+    Args:
+        quantiles: [B, E, N]. terms: ``ovd_terms`` of these quantiles. noise: [B, K] or None.
+        beta: as in ``ovd_terms``. weights: [B, K] (``surrogate_weights``).
+
+    Returns:
+        [B, E, N].
+    """
+    e, n = quantiles.shape[1], quantiles.shape[2]
+    zbar = quantiles.mean(dim=1, keepdim=True)  # [B, 1, N]
+    a = weights.mean(dim=-1) / (e * n)  # [B]
+    cot = (quantiles - zbar).mul_((beta / terms.sigma_epistemic)[:, None, None]).add_(1.0)
+    cot = cot.mul_(a[:, None, None])
+    if noise is not None:
+        b = (weights * noise).mean(dim=-1) / (e * n * terms.sigma_aleatoric)  # [B]
+        cot = cot.add_((zbar - terms.mu[:, None, None]).mul_(b[:, None, None]))
+    return cot
 
 
 # -- OAC / DOAC ---------------------------------------------------------------------------------

@@ -309,7 +309,8 @@ def test_wrong_shapes_raise_value_error_with_the_shapes(module, cfg):
 
 @pytest.mark.parametrize("field,value", [("explore_step", -0.1), ("beta", -1.0),
                                          ("k_samples", 0), ("z_pi", "student"),
-                                         ("ovd_gradient", "adjoint"), ("c", 0.0)])
+                                         ("ovd_gradient", "adjoint"), ("c", 0.0),
+                                         ("compile", "yes")])
 def test_bad_ovd_config_raises_config_error_naming_setting_and_value(field, value):
     cfg = dataclasses.replace(OVDConfig(), **{field: value})
     with pytest.raises(ConfigError, match=re.escape(f"ovd.{field}={value!r}")):

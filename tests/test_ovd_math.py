@@ -222,3 +222,29 @@ def test_quantile_cdf_pdf_shares_the_knots_and_its_cached_masses_stay_differenti
     assert torch.equal(cdf_only, cdf_inf) and torch.equal(ovd.quantile_pdf(x, atoms, 1e-3), pdf_inf)
     xg, ag = x.clone().requires_grad_(True), atoms.clone().requires_grad_(True)
     assert torch.autograd.gradcheck(lambda x_, a_: ovd.quantile_cdf(x_, a_, 1e-3), (xg, ag))
+
+
+@pytest.mark.parametrize("k", [1, 4])
+@pytest.mark.parametrize("z_pi", ["gaussian", "quantile"])
+@pytest.mark.parametrize("mode", ["paper", "pdf"])
+def test_z_bar_cotangent_is_autograds_gradient_of_the_surrogate(mode, z_pi, k):
+    # The explorer back-propagates this hand-derived d surrogate / dZ through the critic
+    # instead of the graph of Eqs. 10-15; it must be that graph's gradient.
+    gen = torch.Generator().manual_seed(7)
+    q = (torch.randn(3, 2, 5, generator=gen, dtype=F64) * 2.0).requires_grad_(True)
+    noise = torch.randn(3, k, generator=gen, dtype=F64) if k > 1 else None
+    kw = {"beta": 0.7, "c": 0.9, "z_pi": z_pi, "phi_min": 1e-6, "var_eps": 1e-6}
+    terms = ovd.ovd_terms(q, noise, **kw)
+    (expected,) = torch.autograd.grad(ovd.ovd_surrogate(terms, mode).sum(), q)
+    with torch.no_grad():
+        t0 = ovd.ovd_terms(q.detach(), noise, **kw)
+        got = ovd.z_bar_cotangent(q.detach(), t0, noise, kw["beta"],
+                                  ovd.surrogate_weights(t0, mode))
+    assert expected.abs().max() > 1e-3
+    torch.testing.assert_close(got, expected, rtol=1e-12, atol=1e-14)
+
+
+def test_surrogate_weights_refuses_the_full_gradient():
+    terms = ovd.ovd_terms(torch.randn(2, 2, 3, dtype=F64), None, beta=1.0, c=1.0)
+    with pytest.raises(ValueError, match="full"):
+        ovd.surrogate_weights(terms, "full")

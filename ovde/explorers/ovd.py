@@ -23,7 +23,7 @@ from ovde.explorers.base import (
     check_quantiles,
     squash,
 )
-from ovde.ovd import ovd_surrogate, ovd_terms
+from ovde.ovd import ovd_surrogate, ovd_terms, surrogate_weights, z_bar_cotangent
 
 DIAGNOSTICS = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "shift_norm")
 """Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
@@ -35,6 +35,14 @@ def _grad_wrt(scalar: Tensor, u: Tensor) -> Tensor:
     if not scalar.requires_grad:
         return torch.zeros_like(u)
     (g,) = torch.autograd.grad(scalar, u, allow_unused=True)
+    return torch.zeros_like(u) if g is None else g
+
+
+def _vjp_wrt(out: Tensor, cotangent: Tensor, u: Tensor) -> Tensor:
+    """sum(cotangent * d out / d u), zeros where ``out`` does not depend on u."""
+    if not out.requires_grad:
+        return torch.zeros_like(u)
+    (g,) = torch.autograd.grad(out, u, grad_outputs=cotangent, allow_unused=True)
     return torch.zeros_like(u) if g is None else g
 
 
@@ -94,19 +102,51 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
             assert generator is not None
             noise = torch.randn((batch, config.k_samples), generator=generator, dtype=u.dtype,
                                 device=generator.device).to(u.device)
-        terms = ovd_terms(quantiles, noise, beta=config.beta, c=config.c, z_pi=config.z_pi,
-                          pessimistic=config.pessimistic, phi_min=config.phi_min,
-                          var_eps=config.var_eps)
-        g = _grad_wrt(ovd_surrogate(terms, config.ovd_gradient).sum(), u)
+        if config.ovd_gradient == "full":
+            terms = ovd_terms(quantiles, noise, beta=config.beta, c=config.c, z_pi=config.z_pi,
+                              pessimistic=config.pessimistic, phi_min=config.phi_min,
+                              var_eps=config.var_eps)
+            g = _grad_wrt(ovd_surrogate(terms, "full").sum(), u)
+            diag = (terms.sigma_epistemic.detach(), terms.sigma_aleatoric.detach(),
+                    terms.phi.detach().mean(dim=-1), terms.m.detach().mean(dim=-1))
+        else:
+            # "paper" / "pdf": the terms need no graph; one backward through the critic with
+            # the surrogate's gradient w.r.t. the quantiles (z_bar_cotangent, by hand).
+            math_fn = _compiled_surrogate_math() if config.compile else surrogate_math
+            cot, *rest = math_fn(quantiles.detach(), noise, config.beta, config.c, config.z_pi,
+                                 config.pessimistic, config.phi_min, config.var_eps,
+                                 config.ovd_gradient)
+            g = _vjp_wrt(quantiles, cot, u)
+            diag = tuple(rest)
         mean = u.detach() + config.explore_step * g
-    diagnostics = {
-        "sigma_epistemic": terms.sigma_epistemic.detach(),
-        "sigma_aleatoric": terms.sigma_aleatoric.detach(),
-        "phi": terms.phi.detach().mean(dim=-1),
-        "m": terms.m.detach().mean(dim=-1),
-        "shift_norm": (mean - u.detach()).norm(dim=-1),
-    }
+    diagnostics = dict(zip(DIAGNOSTICS[:4], diag, strict=True))
+    diagnostics["shift_norm"] = (mean - u.detach()).norm(dim=-1)
     return ExploreOutput(mean=mean, diagnostics=diagnostics)
+
+
+def surrogate_math(q: Tensor, noise: Tensor | None, beta: float, c: float, z_pi: str,
+                   pessimistic: bool, phi_min: float, var_eps: float,
+                   ovd_gradient: str) -> tuple[Tensor, ...]:
+    """The per-step math of the "paper" / "pdf" gradients on quantiles q [B, E, N] (no graph):
+    (d surrogate / dq [B, E, N], sigma_epistemic, sigma_aleatoric, mean_k Phi, mean_k m),
+    the last four [B]. ``OVDConfig.compile`` runs it through ``torch.compile``."""
+    terms = ovd_terms(q, noise, beta=beta, c=c, z_pi=z_pi, pessimistic=pessimistic,
+                      phi_min=phi_min, var_eps=var_eps)
+    cot = z_bar_cotangent(q, terms, noise, beta, surrogate_weights(terms, ovd_gradient))
+    return (cot, terms.sigma_epistemic, terms.sigma_aleatoric, terms.phi.mean(dim=-1),
+            terms.m.mean(dim=-1))
+
+
+_COMPILED: dict[str, Any] = {}
+
+
+def _compiled_surrogate_math() -> Any:
+    """``torch.compile(surrogate_math)``, built once per process (static shapes: one compile
+    per batch size and setting, cached by dynamo)."""
+    fn = _COMPILED.get("surrogate_math")
+    if fn is None:
+        fn = _COMPILED["surrogate_math"] = torch.compile(surrogate_math, dynamic=False)
+    return fn
 
 
 class OVDExplorer(ActionShiftExplorer):
