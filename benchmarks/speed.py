@@ -46,6 +46,9 @@ DOCS = ROOT / "docs" / "benchmarks.md"
 BEGIN, END = "<!-- BEGIN GENERATED: benchmarks/speed.py -->", "<!-- END GENERATED -->"
 
 OVDE_ALGOS = ("sac", "dsac", "doac", "ovde_g", "ovde_q")
+COMPILED = ("ovde_g+compile", "ovde_q+compile")
+"""ovde_g / ovde_q with ``OVDConfig.compile`` (the per-step explorer math through torch.compile;
+compiled during the untimed warm-up)."""
 SB3_ALGOS = ("sb3_sac", "sb3_tqc")
 ENVS = ("Hopper-v5", "ovde/GridChaos-v0")
 HIDDEN = (256, 256)
@@ -117,19 +120,24 @@ def matmul_gflops(threads: int = THREADS, seconds: float = 1.0) -> float:
 
 
 # -- workers ----------------------------------------------------------------------------------
+def _base(algo: str) -> str:
+    """The ovde algorithm name of a row ("ovde_g+compile" -> "ovde_g")."""
+    return algo.removesuffix("+compile")
+
+
 def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
 class _OvdeRunner:
-    def __init__(self, algo: str, env_id: str, learning_starts: int, compile_: bool,
+    def __init__(self, algo: str, env_id: str, learning_starts: int,
                  hidden: tuple[int, ...], batch: int) -> None:
         import ovde  # noqa: F401
-        from ovde.config import Config
+        from ovde.config import Config, OVDConfig
         from ovde.train import Trainer
 
-        extra = {"compile": True} if compile_ else {}
-        self.config = Config(algo=algo, env_id=env_id, seed=0, total_steps=10**8,
+        extra = {"ovd": OVDConfig(compile=True)} if algo in COMPILED else {}
+        self.config = Config(algo=_base(algo), env_id=env_id, seed=0, total_steps=10**8,
                              steps_per_epoch=learning_starts, learning_starts=learning_starts,
                              buffer_size=BUFFER[env_id], batch_size=batch, lr=LR,
                              hidden_sizes=hidden, n_quantiles=N_QUANTILES, eval_episodes=0,
@@ -138,10 +146,8 @@ class _OvdeRunner:
         self.trainer.run_epoch()  # the uniform-random warm-up steps, no updates
 
     def run(self, steps: int) -> float:
-        t = self.trainer
-        t.config = replace(t.config, steps_per_epoch=steps)
         t0 = time.perf_counter()
-        t.run_epoch()
+        self.trainer.run_steps(steps)  # exactly `steps` env steps, whatever the epoch count
         return time.perf_counter() - t0
 
     def eval_seconds(self, episodes: int) -> float:
@@ -201,13 +207,13 @@ class _SB3Runner:
                 "capacity": rb.buffer_size}
 
 
-def _worker(conn: Any, algo: str, env_id: str, learning_starts: int, compile_: bool,
+def _worker(conn: Any, algo: str, env_id: str, learning_starts: int,
             hidden: tuple[int, ...], batch: int) -> None:
     try:
         if algo in SB3_ALGOS:
             runner: Any = _SB3Runner(algo, env_id, learning_starts, hidden, batch)
         else:
-            runner = _OvdeRunner(algo, env_id, learning_starts, compile_, hidden, batch)
+            runner = _OvdeRunner(algo, env_id, learning_starts, hidden, batch)
         conn.send(("ready", None))
         while True:
             cmd, arg = conn.recv()
@@ -228,12 +234,11 @@ def _worker(conn: Any, algo: str, env_id: str, learning_starts: int, compile_: b
 
 class Worker:
     def __init__(self, ctx: Any, algo: str, env_id: str, learning_starts: int,
-                 compile_: bool = False, hidden: tuple[int, ...] = HIDDEN,
-                 batch: int = BATCH) -> None:
+                 hidden: tuple[int, ...] = HIDDEN, batch: int = BATCH) -> None:
         self.algo, self.env_id = algo, env_id
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(target=_worker, args=(child, algo, env_id, learning_starts,
-                                                      compile_, hidden, batch), daemon=True)
+                                                      hidden, batch), daemon=True)
         self.proc.start()
         self.error: str | None = None
 
@@ -278,14 +283,14 @@ def mujoco_available() -> bool:
 
 # -- the benchmark ----------------------------------------------------------------------------
 def run_env(env_id: str, algos: list[str], steps: int, repeats: int, warmup_steps: int,
-            learning_starts: int, compile_: bool, log: Any, hidden: tuple[int, ...] = HIDDEN,
+            learning_starts: int, log: Any, hidden: tuple[int, ...] = HIDDEN,
             batch: int = BATCH) -> dict[str, Any]:
     ctx = mp.get_context("spawn")
     workers: dict[str, Worker] = {}
     try:
         for algo in algos:
             log(f"  starting {algo} on {env_id}")
-            workers[algo] = Worker(ctx, algo, env_id, learning_starts, compile_, hidden, batch)
+            workers[algo] = Worker(ctx, algo, env_id, learning_starts, hidden, batch)
         for w in workers.values():  # started in parallel; wait for each to be built
             w.wait_ready()
         for w in workers.values():  # untimed updates: allocator, caches, Adam state
@@ -302,7 +307,7 @@ def run_env(env_id: str, algos: list[str], steps: int, repeats: int, warmup_step
             stats = w.call("stats")
             entry = {"seconds": times[algo], "steps_per_s": [steps / t for t in times[algo]],
                      **stats}
-            if env_id == "ovde/GridChaos-v0" and algo in OVDE_ALGOS:
+            if env_id == "ovde/GridChaos-v0" and _base(algo) in OVDE_ALGOS:
                 entry["eval_seconds_5_episodes"] = w.call("eval", 5)
             out[algo] = entry
         return out
@@ -344,16 +349,16 @@ def summarise(raw: dict[str, dict[str, Any]], gflops: float, hidden: tuple[int, 
                    "vs_sb3_sac": ratio(algo, "sb3_sac"), "peak_rss_mb": e["peak_rss_mb"],
                    "replay_mb": e["replay"]["bytes"] / 2**20,
                    "replay_raw_mb": e["replay"]["raw_bytes"] / 2**20}
-            if algo in OVDE_ALGOS:
-                flops = update_flops(algo, obs_dim, act_dim, hidden, batch)
+            if _base(algo) in OVDE_ALGOS:
+                flops = update_flops(_base(algo), obs_dim, act_dim, hidden, batch)
                 row["update_mflop"] = flops / 1e6
                 row["ceiling_steps_per_s"] = gflops * 1e9 / flops
                 row["ceiling_fraction"] = row["median"] / row["ceiling_steps_per_s"]
             else:
                 row["update_mflop"] = row["ceiling_steps_per_s"] = row["ceiling_fraction"] = \
                     math.nan
-            row["vs_tqc"] = ratio(algo, "sb3_tqc") if algo in ("dsac", "doac", "ovde_g",
-                                                               "ovde_q") else math.nan
+            row["vs_tqc"] = ratio(algo, "sb3_tqc") if _base(algo) in ("dsac", "doac", "ovde_g",
+                                                                      "ovde_q") else math.nan
             rows.append(row)
             if "eval_seconds_5_episodes" in e:
                 g = GRIDCHAOS_RUN
@@ -376,6 +381,9 @@ def summarise(raw: dict[str, dict[str, Any]], gflops: float, hidden: tuple[int, 
         target("sac steps/s >= 2x SB3 SAC", ratio("sac", "sb3_sac"), 2.0, True)
         target("ovde_g wall/step <= 1.10x dsac", wall_ratio("ovde_g", "dsac"), 1.10, False)
         target("ovde_q wall/step <= 1.10x dsac", wall_ratio("ovde_q", "dsac"), 1.10, False)
+        for algo in COMPILED:
+            if algo in res:
+                target(f"{algo} wall/step <= 1.10x dsac", wall_ratio(algo, "dsac"), 1.10, False)
         for algo, e in res.items():
             if algo in OVDE_ALGOS:
                 rp = e["replay"]
@@ -452,7 +460,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--warmup-steps", type=int, default=200, help="untimed training steps")
     p.add_argument("--learning-starts", type=int, default=1000)
     p.add_argument("--envs", nargs="+", default=list(ENVS))
-    p.add_argument("--algos", nargs="+", default=[*OVDE_ALGOS, *SB3_ALGOS])
+    p.add_argument("--algos", nargs="+", default=[*OVDE_ALGOS, *COMPILED, *SB3_ALGOS])
     p.add_argument("--hidden", type=int, nargs="+", default=list(HIDDEN))
     p.add_argument("--batch", type=int, default=BATCH)
     p.add_argument("--tiny", action="store_true",
@@ -461,11 +469,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                    help=f"JSON path (default {RESULTS.relative_to(ROOT)}; --tiny: none)")
     p.add_argument("--no-docs", action="store_true")
     args = p.parse_args(argv)
-    args.compile = False  # no torch.compile path yet (docs/benchmarks.md says why)
-    if args.tiny:
+    if args.tiny:  # no compile rows: a compile takes longer than the whole smoke run
+        args.algos = [a for a in args.algos if a not in COMPILED]
         args.steps, args.repeats, args.warmup_steps, args.learning_starts = 60, 2, 10, 100
         args.hidden, args.batch, args.envs, args.no_docs = [32, 32], 32, ["ovde/GridChaos-v0"], True
     algos = list(args.algos)
+    known = (*OVDE_ALGOS, *COMPILED, *SB3_ALGOS)
+    bad = [a for a in algos if a not in known]
+    if bad:
+        p.error(f"--algos {' '.join(bad)}: unknown; choose from {', '.join(known)}")
+    bad_envs = [e for e in args.envs if e not in ENVS]
+    if bad_envs:
+        p.error(f"--envs {' '.join(bad_envs)}: unknown; choose from {', '.join(ENVS)}")
     if not sb3_available():
         print("stable-baselines3 / sb3-contrib not installed: skipping the SB3 rows")
         algos = [a for a in algos if a not in SB3_ALGOS]
@@ -484,7 +499,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     raw = {}
     for env_id in envs:
         raw[env_id] = run_env(env_id, algos, args.steps, args.repeats, args.warmup_steps,
-                              args.learning_starts, args.compile, log, tuple(args.hidden),
+                              args.learning_starts, log, tuple(args.hidden),
                               args.batch)
     gflops = max(gflops, matmul_gflops())
     cmd = "python benchmarks/speed.py " + " ".join(argv if argv is not None else sys.argv[1:])
@@ -492,7 +507,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "meta": {"command": cmd.strip(), "steps": args.steps, "repeats": args.repeats,
                  "warmup_steps": args.warmup_steps, "learning_starts": args.learning_starts,
                  "threads": THREADS, "hidden": list(args.hidden), "batch": args.batch, "lr": LR,
-                 "compile": args.compile, "matmul_gflops": gflops, "torch": torch.__version__,
+                 "matmul_gflops": gflops, "torch": torch.__version__,
                  "machine": f"{platform.processor() or platform.machine()}, "
                             f"{os.cpu_count()} cores", "time": time.strftime("%Y-%m-%d %H:%M")},
         "raw": raw,

@@ -234,9 +234,38 @@ class Trainer:
         """
         cfg = self.config
         t0 = time.perf_counter()
+        end = min((self.epoch + 1) * cfg.steps_per_epoch, cfg.total_steps)
+        if not self._steps_until(end, stop):
+            self.wall_s += time.perf_counter() - t0
+            return None
         acc = self.epoch_acc
         train_returns = self.epoch_train_returns
-        end = min((self.epoch + 1) * cfg.steps_per_epoch, cfg.total_steps)
+        eval_mean, eval_std, reached = self.evaluate()
+        self.epoch += 1
+        self.wall_s += time.perf_counter() - t0
+        self.epoch_acc, self.epoch_train_returns = _Accumulator(), []
+        self.last_means = acc.means()
+        row = {c: math.nan for c in METRIC_COLUMNS}
+        row.update(self.last_means)
+        row.update(epoch=self.epoch, env_steps=self.env_steps, wall_s=self.wall_s,
+                   eval_return_mean=eval_mean, eval_return_std=eval_std,
+                   train_return=float(np.mean(train_returns)) if train_returns else math.nan,
+                   reached_goal=reached)
+        row = {c: float(row[c]) for c in METRIC_COLUMNS}
+        self.metrics.append(row)
+        return row
+
+    def run_steps(self, n: int) -> None:
+        """``n`` env steps with their updates and nothing else: the loop of ``run_epoch``
+        without the evaluation or the epoch's bookkeeping (what benchmarks/speed.py times)."""
+        self._steps_until(self.env_steps + n, None)
+
+    def _steps_until(self, end: int, stop: Callable[[], bool] | None) -> bool:
+        """Act, step, store and update until ``env_steps == end``; False if ``stop()`` said
+        so after a step (the epoch's partial state stays on ``self``)."""
+        cfg = self.config
+        acc = self.epoch_acc
+        train_returns = self.epoch_train_returns
         vc = self.visit_counts
         while self.env_steps < end:
             if vc is not None:
@@ -264,22 +293,8 @@ class Trainer:
                 for _ in range(cfg.updates_per_step):
                     acc.add(self.update())
             if stop is not None and stop():
-                self.wall_s += time.perf_counter() - t0
-                return None
-        eval_mean, eval_std, reached = self.evaluate()
-        self.epoch += 1
-        self.wall_s += time.perf_counter() - t0
-        self.epoch_acc, self.epoch_train_returns = _Accumulator(), []
-        self.last_means = acc.means()
-        row = {c: math.nan for c in METRIC_COLUMNS}
-        row.update(self.last_means)
-        row.update(epoch=self.epoch, env_steps=self.env_steps, wall_s=self.wall_s,
-                   eval_return_mean=eval_mean, eval_return_std=eval_std,
-                   train_return=float(np.mean(train_returns)) if train_returns else math.nan,
-                   reached_goal=reached)
-        row = {c: float(row[c]) for c in METRIC_COLUMNS}
-        self.metrics.append(row)
-        return row
+                return False
+        return True
 
     def update(self) -> dict[str, Tensor]:
         """Sample a batch, let the explorer shape its reward (RND), update the learner."""
