@@ -86,46 +86,62 @@ class EnsembleMLP(nn.Module):
         return [*self.weights, *self.biases]
 
 
+def mlp_forward_keep_relu(x: Tensor, n_members: int,
+                          params: list[Tensor] | tuple[Tensor, ...]) -> tuple[Tensor, list[Tensor]]:
+    """``EnsembleMLP.forward(x, params)`` for x [B, in] -> ([E, B, out], the ReLU outputs
+    [E, B, H] of every hidden layer), the forward half of ``mlp_input_vjp``. No graph is
+    needed: call it under no_grad or on detached weights."""
+    n = len(params) // 2
+    ws, bs = params[:n], params[n:]
+    h = x.unsqueeze(0).expand(n_members, -1, -1)
+    relu_outputs = []
+    for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
+        h = torch.baddbmm(b, h, w)
+        if i < n - 1:
+            h = torch.relu_(h)
+            relu_outputs.append(h)
+    return h, relu_outputs
+
+
+def mlp_input_vjp(grad_out: Tensor, weights: list[Tensor] | tuple[Tensor, ...],
+                  relu_outputs: list[Tensor] | tuple[Tensor, ...]) -> Tensor:
+    """sum_E grad_out * d out / dx [B, in] for ``mlp_forward_keep_relu``'s output, grad_out
+    [E, B, out]: the chain autograd runs, in its kernels and order (per layer from the last,
+    ``threshold_backward`` against the ReLU output after the first step, then
+    ``bmm(g, W^T)``; a sum over the members for the shared input)."""
+    n = len(weights)
+    g = grad_out
+    for i in range(n - 1, -1, -1):
+        if i < n - 1:
+            g = torch.ops.aten.threshold_backward(g, relu_outputs[i], 0)
+        g = g.bmm(weights[i].transpose(1, 2))
+    return g.sum(dim=0)
+
+
 class _InputGradMLP(torch.autograd.Function):
     """An ensemble MLP with fixed (detached) weights as one autograd node: x [B, in] ->
-    [E, B, out], differentiable in x only.
-
-    The forward is ``EnsembleMLP.forward`` under no_grad, keeping each ReLU output; the
-    backward is the chain autograd would run for ``forward(x, detached weights)``, in the same
-    kernels and order: per layer from the last, ``bmm(g, W^T)`` then ``threshold_backward``
-    against the ReLU output, and a sum over the members for the shared input. The values
-    and the input gradient are therefore the same numbers (tests/test_nets.py checks
-    ``torch.equal``); the graph is one node instead of about ten, which is most of the cost of
-    an explorer's gradient at one state (issue 5).
+    [E, B, out], differentiable in x only: ``mlp_forward_keep_relu`` forward,
+    ``mlp_input_vjp`` backward. These are the kernels autograd would run for
+    ``EnsembleMLP.forward(x, detached weights)``, so the values and the input gradient are the
+    same numbers (tests/test_nets.py checks ``torch.equal``); the graph is one node instead of
+    about ten, which is most of the cost of an explorer's gradient at one state (issue 5).
     """
 
     @staticmethod
     def forward(ctx: Any, x: Tensor, n_members: int, *params: Tensor) -> Tensor:  # noqa: D102
+        out, relu_outputs = mlp_forward_keep_relu(x, n_members, params)
         n = len(params) // 2
-        ws, bs = params[:n], params[n:]
-        h = x.unsqueeze(0).expand(n_members, -1, -1)
-        relu_outputs = []
-        for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
-            h = torch.baddbmm(b, h, w)
-            if i < n - 1:
-                h = torch.relu_(h)
-                relu_outputs.append(h)
-        ctx.save_for_backward(*ws, *relu_outputs)
+        ctx.save_for_backward(*params[:n], *relu_outputs)
         ctx.n_layers = n
-        return h
+        return out
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx: Any, grad_out: Tensor) -> tuple[Tensor | None, ...]:  # noqa: D102
         saved = ctx.saved_tensors
         n = ctx.n_layers
-        ws, relu_outputs = saved[:n], saved[n:]
-        g = grad_out
-        for i in range(n - 1, -1, -1):
-            if i < n - 1:
-                g = torch.ops.aten.threshold_backward(g, relu_outputs[i], 0)
-            g = g.bmm(ws[i].transpose(1, 2))
-        return (g.sum(dim=0), None, *([None] * (2 * n)))
+        g = mlp_input_vjp(grad_out, saved[:n], saved[n:])
+        return (g, None, *([None] * (2 * n)))
 
 
 class QuantileCritics(nn.Module):
@@ -179,6 +195,22 @@ class QuantileCritics(nn.Module):
                 f"critics expect obs [B, {self.obs_dim}] and action [B, {self.act_dim}]; got "
                 f"{tuple(obs.shape)} and {tuple(action.shape)}"
             )
+
+
+class ExplorerCritic:
+    """The online critics as an explorer's ``CriticFn``: calling it is
+    ``QuantileCritics.action_grad_forward`` (no weight gradients). ``ensemble_mlp()`` exposes
+    (E, detached weights and biases) so that an explorer may run its whole step, critic
+    included, as one compiled function (``OVDConfig.compile``)."""
+
+    def __init__(self, critics: QuantileCritics) -> None:
+        self.critics = critics
+
+    def __call__(self, obs: Tensor, action: Tensor) -> Tensor:
+        return self.critics.action_grad_forward(obs, action)
+
+    def ensemble_mlp(self) -> tuple[int, list[Tensor]]:
+        return self.critics.n_critics, self.critics.detached_params()
 
 
 class TanhGaussianActor(nn.Module):

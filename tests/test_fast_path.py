@@ -133,23 +133,31 @@ def test_fused_quantile_huber_same_numbers_for_a_transposed_input():
     assert torch.equal(a, b) and torch.equal(ga, gb)
 
 
-def test_compiled_explorer_math_matches_eager():
-    # OVDConfig.compile runs surrogate_math through torch.compile: the same shift and
-    # diagnostics up to float rounding (K > 1 and the quantile Z^pi: the longest path).
+@pytest.mark.parametrize("fused", [False, True])
+def test_compiled_explorer_matches_eager(fused):
+    # OVDConfig.compile: with a plain critic callable only surrogate_math is compiled; with the
+    # learner's ExplorerCritic the whole step (critic forward and input VJP included) is.
+    # Either way the same shift and diagnostics up to float rounding (K > 1, the quantile
+    # Z^pi and a vector action scale: the longest path).
     import dataclasses
 
     from ovde.config import OVDConfig
     from ovde.explorers import ovd as ovd_explorer
-    from ovde.nets import QuantileCritics
+    from ovde.nets import ExplorerCritic, QuantileCritics
 
     gen = torch.Generator().manual_seed(4)
     critic = QuantileCritics(3, 2, (32, 32), n_critics=2, n_quantiles=8, generator=gen)
+    fn = ExplorerCritic(critic) if fused else critic.action_grad_forward
+    assert hasattr(fn, "ensemble_mlp") == fused
     obs, mu = torch.randn(1, 3, generator=gen), torch.randn(1, 2, generator=gen)
     std = torch.full((1, 2), 0.5)
+    scale, bias = torch.tensor([2.0, 0.5]), torch.tensor([0.1, -0.2])
     eager = OVDConfig(explore_step=0.5, z_pi="quantile", k_samples=3)
-    outs = [ovd_explorer.behaviour_mean(obs, mu, std, critic.action_grad_forward, cfg,
+    outs = [ovd_explorer.behaviour_mean(obs, mu, std, fn, cfg, action_scale=scale,
+                                        action_bias=bias,
                                         generator=torch.Generator().manual_seed(9))
             for cfg in (eager, dataclasses.replace(eager, compile=True))]
+    assert ("fused_surrogate_step" in ovd_explorer._COMPILED) == fused or not fused
     assert (outs[0].mean - mu).abs().max() > 1e-6, "the shift must not be trivially zero"
     torch.testing.assert_close(outs[1].mean, outs[0].mean, rtol=1e-5, atol=1e-7)
     assert outs[1].diagnostics.keys() == outs[0].diagnostics.keys()

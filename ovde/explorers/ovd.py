@@ -23,6 +23,7 @@ from ovde.explorers.base import (
     check_quantiles,
     squash,
 )
+from ovde.nets import mlp_forward_keep_relu, mlp_input_vjp
 from ovde.ovd import ovd_surrogate, ovd_terms, surrogate_weights, z_bar_cotangent
 
 DIAGNOSTICS = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "shift_norm")
@@ -92,16 +93,18 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
         raise ValueError(f"ovd.k_samples={config.k_samples} needs an explicit torch.Generator")
     batch = obs.shape[0]
     # inference_mode(False) + enable_grad: the loop may call us under no_grad/inference_mode.
+    fused = config.compile and config.ovd_gradient != "full" and hasattr(critic, "ensemble_mlp")
     with torch.inference_mode(False), torch.enable_grad():
-        u = mu_t.clone().requires_grad_(True)
+        u = mu_t.clone().requires_grad_(not fused)
         obs_in = obs.detach().clone() if obs.is_inference() else obs.detach()
-        quantiles = critic(obs_in, squash(u, action_scale, action_bias))
-        check_quantiles(quantiles, batch)
         noise = None
         if config.k_samples > 1:
             assert generator is not None
             noise = torch.randn((batch, config.k_samples), generator=generator, dtype=u.dtype,
                                 device=generator.device).to(u.device)
+        if not fused:
+            quantiles = critic(obs_in, squash(u, action_scale, action_bias))
+            check_quantiles(quantiles, batch)
         if config.ovd_gradient == "full":
             terms = ovd_terms(quantiles, noise, beta=config.beta, c=config.c, z_pi=config.z_pi,
                               pessimistic=config.pessimistic, phi_min=config.phi_min,
@@ -109,10 +112,19 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
             g = _grad_wrt(ovd_surrogate(terms, "full").sum(), u)
             diag = (terms.sigma_epistemic.detach(), terms.sigma_aleatoric.detach(),
                     terms.phi.detach().mean(dim=-1), terms.m.detach().mean(dim=-1))
+        elif fused:
+            # The whole step, critic forward and input VJP included, as one compiled call.
+            n_members, params = critic.ensemble_mlp()  # type: ignore[attr-defined]
+            g, *rest = _compiled("fused_surrogate_step", fused_surrogate_step)(
+                obs_in, u, n_members, params, noise, action_scale, action_bias,
+                config.beta, config.c, config.z_pi, config.pessimistic, config.phi_min,
+                config.var_eps, config.ovd_gradient)
+            diag = tuple(rest)
         else:
             # "paper" / "pdf": the terms need no graph; one backward through the critic with
             # the surrogate's gradient w.r.t. the quantiles (z_bar_cotangent, by hand).
-            math_fn = _compiled_surrogate_math() if config.compile else surrogate_math
+            math_fn = (_compiled("surrogate_math", surrogate_math) if config.compile
+                       else surrogate_math)
             cot, *rest = math_fn(quantiles.detach(), noise, config.beta, config.c, config.z_pi,
                                  config.pessimistic, config.phi_min, config.var_eps,
                                  config.ovd_gradient)
@@ -137,16 +149,38 @@ def surrogate_math(q: Tensor, noise: Tensor | None, beta: float, c: float, z_pi:
             terms.m.mean(dim=-1))
 
 
+def fused_surrogate_step(obs: Tensor, u: Tensor, n_members: int, params: list[Tensor],
+                         noise: Tensor | None, action_scale: float | Tensor,
+                         action_bias: float | Tensor, beta: float, c: float, z_pi: str,
+                         pessimistic: bool, phi_min: float, var_eps: float,
+                         ovd_gradient: str) -> tuple[Tensor, ...]:
+    """The "paper" / "pdf" step for an ensemble-MLP critic without autograd: the critic at
+    tanh(u) * scale + bias (``nets.mlp_forward_keep_relu``), ``surrogate_math``, the
+    cotangent back through the critic (``nets.mlp_input_vjp``) and through the squashing,
+    d tanh(u) / du = 1 - tanh(u)^2. Returns (g [B, A], sigma_epistemic, sigma_aleatoric,
+    mean_k Phi, mean_k m). What ``OVDConfig.compile`` compiles when the critic offers
+    ``ensemble_mlp()`` (the learner's does); the same g as the autograd path up to float
+    rounding (tests/test_fast_path.py)."""
+    t = torch.tanh(u)
+    x = torch.cat([obs, t * action_scale + action_bias], dim=-1)
+    out, relu_outputs = mlp_forward_keep_relu(x, n_members, params)
+    cot, *rest = surrogate_math(out.transpose(0, 1), noise, beta, c, z_pi, pessimistic,
+                                phi_min, var_eps, ovd_gradient)
+    gx = mlp_input_vjp(cot.transpose(0, 1), params[:len(params) // 2], relu_outputs)
+    g = gx[:, obs.shape[1]:] * action_scale * (1.0 - t * t)
+    return (g, *rest)
+
+
 _COMPILED: dict[str, Any] = {}
 
 
-def _compiled_surrogate_math() -> Any:
-    """``torch.compile(surrogate_math)``, built once per process (static shapes: one compile
-    per batch size and setting, cached by dynamo)."""
-    fn = _COMPILED.get("surrogate_math")
-    if fn is None:
-        fn = _COMPILED["surrogate_math"] = torch.compile(surrogate_math, dynamic=False)
-    return fn
+def _compiled(name: str, fn: Any) -> Any:
+    """``torch.compile(fn)``, built once per process (static shapes: dynamo compiles once per
+    batch size and setting and caches it)."""
+    compiled = _COMPILED.get(name)
+    if compiled is None:
+        compiled = _COMPILED[name] = torch.compile(fn, dynamic=False)
+    return compiled
 
 
 class OVDExplorer(ActionShiftExplorer):

@@ -16,7 +16,7 @@ from torch import Tensor
 
 from ovde import losses
 from ovde.config import Config
-from ovde.nets import QuantileCritics, TanhGaussianActor, tanh_gaussian_sample
+from ovde.nets import ExplorerCritic, QuantileCritics, TanhGaussianActor, tanh_gaussian_sample
 from ovde.replay import Batch
 
 #: Step fused Adam through ``_fast_adam_step`` (issue 5); False: ``torch.optim.Adam.step``.
@@ -169,6 +169,9 @@ class ActorCriticLearner:
         self.taus = (losses.quantile_midpoints(self.n_quantiles, self.device)
                      if self.n_quantiles >= 2 else None)
 
+        #: The online critics as an explorer's ``CriticFn`` (``nets.ExplorerCritic``): no
+        #: weight gradients, one graph node, the numbers of ``critics(..., detached=True)``.
+        self.critic_fn = ExplorerCritic(self.critics)
         self._online = [*self.critics.parameters()]
         self._target = [*self.target_critics.parameters()]
         if self.target_actor is not None:
@@ -183,11 +186,6 @@ class ActorCriticLearner:
         raise NotImplementedError
 
     # acting ----------------------------------------------------------------------------
-    def critic_fn(self, obs: Tensor, action: Tensor) -> Tensor:
-        """The online critics as an explorer's ``CriticFn``; builds no weight gradients (one
-        graph node: ``QuantileCritics.action_grad_forward``, the numbers of ``detached=True``)."""
-        return self.critics.action_grad_forward(obs, action)
-
     @property
     def entropy_coef(self) -> Tensor:
         if self.fixed_entropy_coef is not None:
