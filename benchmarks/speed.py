@@ -1,15 +1,16 @@
 """Training-phase speed of ovde against Stable-Baselines3, side by side (issue 5).
 
-    .venv/bin/python benchmarks/speed.py --steps 2000 --repeats 3      # the full benchmark
+    .venv/bin/python benchmarks/speed.py --steps 400 --repeats 7       # the full benchmark
     .venv/bin/python benchmarks/speed.py --tiny                        # CI smoke mode
 
 What is timed: training-phase steps, each one env step plus one gradient update (256x256
 networks, batch 256, lr 3e-4, 2 torch threads), after a warm-up that fills the replay past
 ``learning_starts`` and runs some untimed updates.
 
-* ovde ``sac``, ``dsac``, ``doac``, ``ovde_g``, ``ovde_q``: the real loop, ``Trainer.run_epoch``
-  with ``steps_per_epoch = --steps`` and ``eval_episodes = 0`` (so the epoch is only the
-  act / env.step / store / update loop plus one metrics read at its end).
+* ovde ``sac``, ``dsac``, ``doac``, ``ovde_g``, ``ovde_q``: the real loop, ``Trainer.run_steps``
+  (exactly ``--steps`` act / env.step / store / update iterations, no evaluation).
+  ``ovde_g+compile`` and ``ovde_q+compile`` are the same with ``OVDConfig.compile`` (compiled
+  during the untimed warm-up).
 * SB3 ``SAC`` and sb3-contrib ``TQC(n_quantiles=20, n_critics=2,
   top_quantiles_to_drop_per_net=0)``: ``model.learn(--steps, reset_num_timesteps=False)`` with
   ``learning_starts`` already passed, ``train_freq=1, gradient_steps=1``: their own collection
@@ -455,8 +456,8 @@ def write_docs(md: str, path: Path = DOCS) -> None:
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--steps", type=int, default=2000, help="timed steps per segment")
-    p.add_argument("--repeats", type=int, default=3, help="interleaved rounds")
+    p.add_argument("--steps", type=int, default=400, help="timed steps per segment")
+    p.add_argument("--repeats", type=int, default=7, help="interleaved rounds")
     p.add_argument("--warmup-steps", type=int, default=200, help="untimed training steps")
     p.add_argument("--learning-starts", type=int, default=1000)
     p.add_argument("--envs", nargs="+", default=list(ENVS))

@@ -90,3 +90,22 @@ def test_dsac_learns_pendulum():
     # A random policy on Pendulum scores about -1200 to -1600; a learned one about -150 to -400.
     assert max(returns[-2:]) > returns[0] + 400, returns
     assert max(returns[-2:]) > -600, returns
+
+
+def test_run_steps_runs_exactly_n_steps_and_leaves_the_epoch_open():
+    # What benchmarks/speed.py times: n act/step/store/update iterations, whatever the epoch
+    # arithmetic says, no evaluation and no metrics row; run_epoch then finishes the epoch.
+    from ovde.train import Trainer
+
+    cfg = Config(algo="sac", env_id="ovde/GridChaos-v0", total_steps=400, steps_per_epoch=200,
+                 learning_starts=50, eval_episodes=1, buffer_size=400, hidden_sizes=(8, 8),
+                 batch_size=8)
+    tr = Trainer(cfg)
+    tr.run_steps(70)
+    assert tr.env_steps == 70 and tr.epoch == 0 and tr.metrics == []
+    assert tr.epoch_acc.counts["critic_loss"] == 20  # updates after learning_starts only
+    tr.run_steps(300)  # past the epoch boundary: still exactly n steps
+    assert tr.env_steps == 370 and tr.epoch == 0
+    row = tr.run_epoch()  # the epoch's end (200) is behind: it evaluates and closes
+    assert row is not None and tr.env_steps == 370 and row["env_steps"] == 370
+    tr.close()
