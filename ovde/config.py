@@ -52,10 +52,11 @@ class OVDConfig:
     var_eps: float = 1e-6
     """Added to variances before a square root or a division (numerical guard)."""
     compile: bool = False
-    """torch.compile the per-step math of the "paper" and "pdf" gradients (Eqs. 10-15 and
-    their gradient w.r.t. the quantiles) into one kernel call: ~0.3 ms less per env step on
-    CPU after a one-off compile of several seconds; the same numbers up to float rounding
-    (docs/benchmarks.md). No effect on "full". Needs a C++ compiler (inductor)."""
+    """torch.compile the explorer's "paper" / "pdf" step (with the learner's critic: the critic
+    at one state, Eqs. 10-15 and the gradient) into one call: about half the explorer's cost
+    per env step on CPU, after a one-off compile of a few seconds per process; the same
+    numbers up to float rounding (docs/benchmarks.md). No effect on "full". Needs a C++
+    compiler (inductor)."""
 
     def validate(self) -> None:
         _check(isinstance(self.compile, bool), "ovd.compile", self.compile, "must be true or false")
