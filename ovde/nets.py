@@ -209,7 +209,9 @@ class ExplorerCritic:
     def __call__(self, obs: Tensor, action: Tensor) -> Tensor:
         return self.critics.action_grad_forward(obs, action)
 
-    def ensemble_mlp(self) -> tuple[int, list[Tensor]]:
+    def ensemble_mlp(self, obs: Tensor, action: Tensor) -> tuple[int, list[Tensor]]:
+        """(E, detached weights then biases), after the same input check as ``__call__``."""
+        self.critics._check_inputs(obs, action)
         return self.critics.n_critics, self.critics.detached_params()
 
 

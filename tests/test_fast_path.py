@@ -1,5 +1,7 @@
 """The fast paths of issue 5 compute the same numbers as the reference pure functions."""
 
+import shutil
+
 import pytest
 import torch
 
@@ -133,8 +135,10 @@ def test_fused_quantile_huber_same_numbers_for_a_transposed_input():
     assert torch.equal(a, b) and torch.equal(ga, gb)
 
 
+@pytest.mark.skipif(not any(shutil.which(c) for c in ("c++", "g++", "gcc", "clang")),
+                    reason="torch.compile (inductor) needs a C++ compiler")
 @pytest.mark.parametrize("fused", [False, True])
-def test_compiled_explorer_matches_eager(fused):
+def test_compiled_explorer_matches_eager(fused, monkeypatch):
     # OVDConfig.compile: with a plain critic callable only surrogate_math is compiled; with the
     # learner's ExplorerCritic the whole step (critic forward and input VJP included) is.
     # Either way the same shift and diagnostics up to float rounding (K > 1, the quantile
@@ -153,13 +157,27 @@ def test_compiled_explorer_matches_eager(fused):
     std = torch.full((1, 2), 0.5)
     scale, bias = torch.tensor([2.0, 0.5]), torch.tensor([0.1, -0.2])
     eager = OVDConfig(explore_step=0.5, z_pi="quantile", k_samples=3)
+    monkeypatch.setattr(ovd_explorer, "_COMPILED", {})
     outs = [ovd_explorer.behaviour_mean(obs, mu, std, fn, cfg, action_scale=scale,
                                         action_bias=bias,
                                         generator=torch.Generator().manual_seed(9))
             for cfg in (eager, dataclasses.replace(eager, compile=True))]
-    assert ("fused_surrogate_step" in ovd_explorer._COMPILED) == fused or not fused
+    assert set(ovd_explorer._COMPILED) == {"fused_surrogate_step" if fused else "surrogate_math"}
     assert (outs[0].mean - mu).abs().max() > 1e-6, "the shift must not be trivially zero"
     torch.testing.assert_close(outs[1].mean, outs[0].mean, rtol=1e-5, atol=1e-7)
     assert outs[1].diagnostics.keys() == outs[0].diagnostics.keys()
     for k, v in outs[0].diagnostics.items():
         torch.testing.assert_close(outs[1].diagnostics[k], v, rtol=1e-5, atol=1e-7)
+
+
+def test_fused_explorer_step_checks_the_critic_inputs_before_compiling():
+    # A wrong observation width is the critic's ValueError with the shapes, not an error from
+    # inside a compiled baddbmm.
+    from ovde.config import OVDConfig
+    from ovde.explorers import ovd as ovd_explorer
+    from ovde.nets import ExplorerCritic, QuantileCritics
+
+    critic = ExplorerCritic(QuantileCritics(3, 2, (8,), n_critics=2, n_quantiles=4))
+    with pytest.raises(ValueError, match=r"obs \[B, 3\].*\(1, 5\)"):
+        ovd_explorer.behaviour_mean(torch.zeros(1, 5), torch.zeros(1, 2), torch.ones(1, 2),
+                                    critic, OVDConfig(compile=True))

@@ -114,7 +114,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
                     terms.phi.detach().mean(dim=-1), terms.m.detach().mean(dim=-1))
         elif fused:
             # The whole step, critic forward and input VJP included, as one compiled call.
-            n_members, params = critic.ensemble_mlp()  # type: ignore[attr-defined]
+            n_members, params = critic.ensemble_mlp(obs_in, mu_t)  # type: ignore[attr-defined]
             g, *rest = _compiled("fused_surrogate_step", fused_surrogate_step)(
                 obs_in, u, n_members, params, noise, action_scale, action_bias,
                 config.beta, config.c, config.z_pi, config.pessimistic, config.phi_min,
