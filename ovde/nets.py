@@ -8,6 +8,7 @@ modules (DESIGN.md section 8). The same module with E = 1 is the actor's trunk.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import torch
@@ -15,6 +16,22 @@ from torch import Tensor, nn
 
 LOG_STD_MIN = -20.0
 LOG_STD_MAX = 2.0
+
+
+def _run_layers(h: Tensor, ws: Sequence[Tensor], bs: Sequence[Tensor],
+                relu_outputs: list[Tensor] | None = None) -> Tensor:
+    """The layers of an ensemble MLP on h [E, B, in]: ``baddbmm`` per layer, ReLU between;
+    each ReLU output is appended to ``relu_outputs`` when given."""
+    last = len(ws) - 1
+    for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
+        h = torch.baddbmm(b, h, w)
+        if i < last:
+            # In place on baddbmm's fresh output (its backward does not read it; ReLU's reads
+            # the result either way): no extra [E, B, H] buffer per layer.
+            h = torch.relu_(h)
+            if relu_outputs is not None:
+                relu_outputs.append(h)
+    return h
 
 
 class EnsembleMLP(nn.Module):
@@ -72,14 +89,7 @@ class EnsembleMLP(nn.Module):
                 f"EnsembleMLP expects x [B, {self.in_dim}] or [{self.n_members}, B, "
                 f"{self.in_dim}]; got {tuple(x.shape)}"
             )
-        last = len(ws) - 1
-        for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
-            h = torch.baddbmm(b, h, w)
-            if i < last:
-                # In place on baddbmm's fresh output (its backward does not read it; ReLU's
-                # reads the result either way): no extra [E, B, H] buffer per layer.
-                h = torch.relu_(h)
-        return h
+        return _run_layers(h, ws, bs)
 
     def flat_params(self) -> list[Tensor]:
         """Weights then biases, in the order ``forward(params=...)`` expects."""
@@ -92,15 +102,10 @@ def mlp_forward_keep_relu(x: Tensor, n_members: int,
     [E, B, H] of every hidden layer), the forward half of ``mlp_input_vjp``. No graph is
     needed: call it under no_grad or on detached weights."""
     n = len(params) // 2
-    ws, bs = params[:n], params[n:]
-    h = x.unsqueeze(0).expand(n_members, -1, -1)
-    relu_outputs = []
-    for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
-        h = torch.baddbmm(b, h, w)
-        if i < n - 1:
-            h = torch.relu_(h)
-            relu_outputs.append(h)
-    return h, relu_outputs
+    relu_outputs: list[Tensor] = []
+    out = _run_layers(x.unsqueeze(0).expand(n_members, -1, -1), params[:n], params[n:],
+                      relu_outputs)
+    return out, relu_outputs
 
 
 def mlp_input_vjp(grad_out: Tensor, weights: list[Tensor] | tuple[Tensor, ...],

@@ -289,12 +289,10 @@ def ovd_surrogate(terms: OVDTerms, ovd_gradient: str) -> Tensor:
     * "full": mean_k of the Eq. 9 objective Phi_{Z^pi(a)}(z_bar_k(a)) log(Phi / C); its
       gradient also flows through Z^pi's dependence on the action.
     """
-    if ovd_gradient == "paper":
-        return (terms.m.detach() * terms.z_bar).mean(dim=-1)
-    if ovd_gradient == "pdf":
-        return ((terms.pdf * terms.m).detach() * terms.z_bar).mean(dim=-1)
     if ovd_gradient == "full":
         return terms.objective.mean(dim=-1)
+    if ovd_gradient in ("paper", "pdf"):
+        return (surrogate_weights(terms, ovd_gradient) * terms.z_bar).mean(dim=-1)
     raise ValueError(f"ovd_gradient={ovd_gradient!r}: must be 'paper', 'pdf' or 'full'")
 
 

@@ -59,19 +59,25 @@ def test_wrapper_region_follows_observation() -> None:
         assert info["noise_region"] == (0 if prev[1] < 0 else 1)
 
 
-@pytest.mark.parametrize("kw", [{"noise_prob": 0.0}, {"noise_var": (0.0, 0.0)}])
-def test_wrapper_zero_noise_is_the_base_env(kw: dict[str, object]) -> None:
-    base = gym.make("Pendulum-v1")
-    noisy = _pendulum(**kw)
-    o1, _ = base.reset(seed=4)
-    o2, _ = noisy.reset(seed=4)
+def _assert_lockstep(base: gym.Env, noisy: gym.Env, seed: int, steps: int, high: float) -> None:
+    """Same reset, then the same uniform random actions: identical observations, rewards and
+    flags at every step (until the base episode ends)."""
+    o1, _ = base.reset(seed=seed)
+    o2, _ = noisy.reset(seed=seed)
     assert np.array_equal(o1, o2)
     rng = np.random.default_rng(0)
-    for _ in range(200):
-        a = rng.uniform(-2, 2, size=1).astype(np.float32)
-        r1 = base.step(a)
-        r2 = noisy.step(a)
+    dim = base.action_space.shape[0]
+    for _ in range(steps):
+        a = rng.uniform(-high, high, size=dim).astype(np.float32)
+        r1, r2 = base.step(a), noisy.step(a)
         assert np.array_equal(r1[0], r2[0]) and r1[1] == r2[1] and r1[2:4] == r2[2:4]
+        if r1[2] or r1[3]:
+            break
+
+
+@pytest.mark.parametrize("kw", [{"noise_prob": 0.0}, {"noise_var": (0.0, 0.0)}])
+def test_wrapper_zero_noise_is_the_base_env(kw: dict[str, object]) -> None:
+    _assert_lockstep(gym.make("Pendulum-v1"), _pendulum(**kw), seed=4, steps=200, high=2.0)
 
 
 def test_wrapper_seeding() -> None:
@@ -166,18 +172,8 @@ def test_mujoco_same_seed_same_trajectory() -> None:
 
 @needs_mujoco
 def test_mujoco_zero_noise_is_the_v5_task() -> None:
-    base = gym.make("Hopper-v5", max_episode_steps=100)
-    noisy = gym.make("ovde/NoisyHopper-v0", noise_prob=0.0)
-    o1, _ = base.reset(seed=5)
-    o2, _ = noisy.reset(seed=5)
-    assert np.array_equal(o1, o2)
-    rng = np.random.default_rng(0)
-    for _ in range(30):
-        a = rng.uniform(-1, 1, size=3).astype(np.float32)
-        r1, r2 = base.step(a), noisy.step(a)
-        assert np.array_equal(r1[0], r2[0]) and r1[1] == r2[1] and r1[2:4] == r2[2:4]
-        if r1[2] or r1[3]:
-            break
+    _assert_lockstep(gym.make("Hopper-v5", max_episode_steps=100),
+                     gym.make("ovde/NoisyHopper-v0", noise_prob=0.0), seed=5, steps=30, high=1.0)
 
 
 @needs_mujoco

@@ -61,6 +61,16 @@ def check_quantiles(q: Tensor, batch: int) -> None:
         )
 
 
+def grad_wrt(out: Tensor, u: Tensor, cotangent: Tensor | None = None) -> Tensor:
+    """sum(cotangent * d out / d u) (``out`` a scalar when ``cotangent`` is None), zeros where
+    ``out`` does not depend on u (a critic that ignores the action). Only ``u`` is an input:
+    nothing accumulates in any parameter's ``.grad``."""
+    if not out.requires_grad:
+        return torch.zeros_like(u)
+    (g,) = torch.autograd.grad(out, u, grad_outputs=cotangent, allow_unused=True)
+    return torch.zeros_like(u) if g is None else g
+
+
 def squash(pre_tanh: Tensor, action_scale: float | Tensor = 1.0,
            action_bias: float | Tensor = 0.0) -> Tensor:
     """The action the critic sees: tanh(u) * scale + bias."""

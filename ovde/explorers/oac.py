@@ -17,6 +17,7 @@ from ovde.explorers.base import (
     ExploreOutput,
     check_policy_inputs,
     check_quantiles,
+    grad_wrt,
     squash,
 )
 from ovde.ovd import oac_shift, oac_upper_bound
@@ -56,10 +57,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
         quantiles = critic(obs_in, squash(u, action_scale, action_bias))
         check_quantiles(quantiles, obs.shape[0])
         q_ub, sigma_q = oac_upper_bound(quantiles, config.beta_ub)
-        g = torch.zeros_like(u)
-        if q_ub.requires_grad:
-            (grad,) = torch.autograd.grad(q_ub.sum(), u, allow_unused=True)
-            g = g if grad is None else grad
+        g = grad_wrt(q_ub.sum(), u)
         shift = oac_shift(g, std.detach().to(u.dtype), config.delta)
         mean = u.detach() + shift
     return ExploreOutput(mean=mean, diagnostics={"sigma_epistemic": sigma_q.detach(),

@@ -21,6 +21,7 @@ from ovde.explorers.base import (
     ExploreOutput,
     check_policy_inputs,
     check_quantiles,
+    grad_wrt,
     squash,
 )
 from ovde.nets import mlp_forward_keep_relu, mlp_input_vjp
@@ -28,23 +29,6 @@ from ovde.ovd import ovd_surrogate, ovd_terms, surrogate_weights, z_bar_cotangen
 
 DIAGNOSTICS = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "shift_norm")
 """Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
-
-
-def _grad_wrt(scalar: Tensor, u: Tensor) -> Tensor:
-    """d scalar / d u, zeros where the scalar does not depend on u (a critic that ignores the
-    action). Only ``u`` is an input: nothing accumulates in any parameter's ``.grad``."""
-    if not scalar.requires_grad:
-        return torch.zeros_like(u)
-    (g,) = torch.autograd.grad(scalar, u, allow_unused=True)
-    return torch.zeros_like(u) if g is None else g
-
-
-def _vjp_wrt(out: Tensor, cotangent: Tensor, u: Tensor) -> Tensor:
-    """sum(cotangent * d out / d u), zeros where ``out`` does not depend on u."""
-    if not out.requires_grad:
-        return torch.zeros_like(u)
-    (g,) = torch.autograd.grad(out, u, grad_outputs=cotangent, allow_unused=True)
-    return torch.zeros_like(u) if g is None else g
 
 
 def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: CriticFn,
@@ -109,7 +93,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
             terms = ovd_terms(quantiles, noise, beta=config.beta, c=config.c, z_pi=config.z_pi,
                               pessimistic=config.pessimistic, phi_min=config.phi_min,
                               var_eps=config.var_eps)
-            g = _grad_wrt(ovd_surrogate(terms, "full").sum(), u)
+            g = grad_wrt(ovd_surrogate(terms, "full").sum(), u)
             diag = (terms.sigma_epistemic.detach(), terms.sigma_aleatoric.detach(),
                     terms.phi.detach().mean(dim=-1), terms.m.detach().mean(dim=-1))
         elif fused:
@@ -128,7 +112,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
             cot, *rest = math_fn(quantiles.detach(), noise, config.beta, config.c, config.z_pi,
                                  config.pessimistic, config.phi_min, config.var_eps,
                                  config.ovd_gradient)
-            g = _vjp_wrt(quantiles, cot, u)
+            g = grad_wrt(quantiles, u, cot)
             diag = tuple(rest)
         mean = u.detach() + config.explore_step * g
     diagnostics = dict(zip(DIAGNOSTICS[:4], diag, strict=True))
