@@ -30,7 +30,7 @@ import torch
 
 from ovde import Config
 from ovde.config import OVDConfig
-from ovde.train import Trainer
+from ovde.trainer import Trainer
 
 RESULTS = Path(__file__).resolve().parent / "results" / "explorer_probe.json"
 ROWS = ("dsac", "doac", "ovde_g", "ovde_q", "ovde_g+compile", "ovde_q+compile")

@@ -8,6 +8,8 @@ Every algorithm on GridChaos and Hopper-v5: 2 epochs of 700 steps (500 uniform w
 64x64 networks, batch 64, one evaluation episode per epoch), seed 0. The fingerprint is every
 metrics column but wall_s, plus the sum of the actor's weights. ``--compare`` prints, per run,
 "identical" or the largest relative difference and the column it is in; exit 1 if any differ.
+A column only the second file has (a newly recorded metric) is listed, not counted as a
+difference; one only the first has is a difference.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ def fingerprint() -> dict[str, dict[str, float]]:
 
     from ovde import Config
     from ovde.registry import ALGORITHMS
-    from ovde.train import Trainer
+    from ovde.trainer import Trainer
 
     out: dict[str, dict[str, float]] = {}
     for algo in sorted(ALGORITHMS):
@@ -57,7 +59,8 @@ def compare(a: dict[str, dict[str, float]], b: dict[str, dict[str, float]]) -> b
             same = False
             continue
         worst, where = 0.0, ""
-        for k in sorted(set(a[run]) | set(b[run])):
+        new = sorted(set(b[run]) - set(a[run]))
+        for k in sorted(a[run]):
             x, y = a[run].get(k, math.nan), b[run].get(k, math.nan)
             if x == y or (math.isnan(x) and math.isnan(y)):
                 continue
@@ -68,7 +71,7 @@ def compare(a: dict[str, dict[str, float]], b: dict[str, dict[str, float]]) -> b
             same = False
             print(f"{run}: differs, largest relative difference {worst:.1e} in {where}")
         else:
-            print(f"{run}: identical")
+            print(f"{run}: identical" + (f" (new columns: {', '.join(new)})" if new else ""))
     return same
 
 

@@ -135,7 +135,7 @@ class _OvdeRunner:
                  hidden: tuple[int, ...], batch: int) -> None:
         import ovde  # noqa: F401
         from ovde.config import Config, OVDConfig
-        from ovde.train import Trainer
+        from ovde.trainer import Trainer
 
         extra = {"ovd": OVDConfig(compile=True)} if algo in COMPILED else {}
         self.config = Config(algo=_base(algo), env_id=env_id, seed=0, total_steps=10**8,

@@ -1,8 +1,7 @@
 """Checkpoint files: atomic writes, a manifest with a checksum, loading that runs no code.
 
 A run's ``checkpoints/`` folder holds ``step_<env_steps>.pt`` files and ``latest.json``, the
-manifest naming the newest complete one with its size and SHA-256. Writing (DESIGN.md
-section 6):
+manifest naming the newest complete one with its size and SHA-256. Writing (docs/runs.md):
 
 1. the state is written to ``step_N.pt.tmp``, flushed and fsynced, then renamed to
    ``step_N.pt`` (a rename within one folder is atomic on POSIX);
@@ -28,13 +27,11 @@ from typing import Any
 
 import torch
 
+from ovde.errors import CheckpointError
+
 FORMAT = "ovde-checkpoint/1"
 """Written into every checkpoint; loading refuses other values."""
 MANIFEST = "latest.json"
-
-
-class CheckpointError(RuntimeError):
-    """A checkpoint is missing, truncated, corrupted or not an ovde checkpoint."""
 
 
 def _fsync_dir(path: Path) -> None:

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 ZPi = Literal["gaussian", "quantile"]
@@ -113,8 +116,7 @@ class Config:
     """One training run: algorithm, environment, learner, explorer and loop settings."""
 
     algo: str = "ovde_g"
-    """Algorithm name from ``ovde.ALGORITHMS``: sac, dsac, doac, ovde_g, ovde_q, ovde_g_mean,
-    ovde_q_mean, dsac_rnd."""
+    """Algorithm name from ``ovde.ALGORITHMS`` (docs/config.md, "Algorithms", lists them)."""
     env_id: str = "Pendulum-v1"
     """A Gymnasium id with a Box action space, e.g. ovde/GridChaos-v0 or Hopper-v5."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -166,10 +168,17 @@ class Config:
     """torch.use_deterministic_algorithms(True): bit-identical reruns and resumes, at some
     speed cost on GPU (docs/runs.md)."""
     checkpoint_every: int = 10
-    """Write a checkpoint every this many epochs (and always at the end); 0: only at the end."""
+    """Write a checkpoint every this many epochs (and always at the end); 0: not by epochs."""
+    checkpoint_every_s: float = 300.0
+    """Also write one at the end of an epoch when this many seconds of work have passed since
+    the last, so a killed run loses at most about this much (0: not by time)."""
     ovd: OVDConfig = field(default_factory=OVDConfig)
     oac: OACConfig = field(default_factory=OACConfig)
     rnd: RNDConfig = field(default_factory=RNDConfig)
+    extensions: dict[str, Any] = field(default_factory=dict)
+    """Settings of registered extensions that have no field of their own, by their config key
+    (``{"my_explorer": {"scale": 2.0}}``; docs/extending.md); checked against the extension's
+    config class when the run is built."""
 
     def validate(self) -> Config:
         """Raise ConfigError naming the first bad setting; return self when all are good."""
@@ -209,9 +218,10 @@ class Config:
         _check(self.torch_threads >= 0, "torch_threads", self.torch_threads, "must be >= 0")
         _check(self.checkpoint_every >= 0, "checkpoint_every", self.checkpoint_every,
                "must be >= 0")
-        self.ovd.validate()
-        self.oac.validate()
-        self.rnd.validate()
+        _check(self.checkpoint_every_s >= 0, "checkpoint_every_s", self.checkpoint_every_s,
+               "must be >= 0")
+        for key in nested_sections():
+            getattr(self, key).validate()
         return self
 
     # -- serialisation -------------------------------------------------------------------
@@ -226,7 +236,8 @@ class Config:
     def with_overrides(self, overrides: dict[str, Any] | list[str]) -> Config:
         """Apply ``{"ovd.beta": 1.0}`` or ``["ovd.beta=1.0"]``; values parsed as YAML scalars.
 
-        Unknown keys and values of the wrong type raise ConfigError naming the key.
+        Unknown keys and values of the wrong type raise ConfigError naming the key. Below a
+        mapping field (``env_kwargs``, ``extensions``) any key is accepted.
         """
         if isinstance(overrides, list):
             parsed: dict[str, Any] = {}
@@ -238,21 +249,43 @@ class Config:
             overrides = parsed
         data = self.to_dict()
         for key, value in overrides.items():
-            node = data
             parts = key.split(".")
-            for p in parts[:-1]:
-                if p not in node or not isinstance(node[p], dict) or p == "env_kwargs":
-                    if p == "env_kwargs" and isinstance(node.get(p), dict):
-                        node = node[p]
-                        continue
-                    raise ConfigError(f"{key}={value!r}: unknown setting {key!r}")
-                node = node[p]
-            last = parts[-1]
-            in_env_kwargs = len(parts) > 1 and parts[0] == "env_kwargs"
-            if not in_env_kwargs and last not in node:
-                raise ConfigError(f"{key}={value!r}: unknown setting {key!r}; see docs/config.md")
-            node[last] = value
+            node: Any = data
+            cls: Any = Config
+            for i, p in enumerate(parts):
+                last = i == len(parts) - 1
+                if cls is None:  # inside a free-form mapping (env_kwargs, extensions)
+                    if last:
+                        node[p] = value
+                    else:
+                        child = node.get(p)
+                        if not isinstance(child, dict):
+                            child = node[p] = {}
+                        node = child
+                    continue
+                hints = _hints(cls)
+                if p not in hints:
+                    raise ConfigError(f"{key}={value!r}: unknown setting {key!r}; "
+                                      "see docs/config.md")
+                if last:
+                    node[p] = value
+                elif dataclasses.is_dataclass(hints[p]):
+                    node, cls = node[p], hints[p]
+                elif typing.get_origin(hints[p]) is dict:
+                    node, cls = node[p], None
+                else:
+                    raise ConfigError(f"{key}={value!r}: {'.'.join(parts[:i + 1])!r} is not "
+                                      "a group of settings")
         return Config.from_dict(data)
+
+    def resolved(self) -> Config:
+        """Validated, with the algorithm's defining settings applied (``ovde_q`` ->
+        ``ovd.z_pi = "quantile"``, ``registry.AlgorithmSpec.overrides``)."""
+        from ovde.registry import get_algorithm
+
+        self.validate()
+        spec = get_algorithm(self.algo)
+        return self.with_overrides(dict(spec.overrides)) if spec.overrides else self
 
 
 def _tuples_to_lists(obj: Any) -> Any:
@@ -272,18 +305,53 @@ def _parse_scalar(raw: str) -> Any:
         return raw
 
 
-_NESTED = {"ovd": OVDConfig, "oac": OACConfig, "rnd": RNDConfig}
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    """The real (evaluated) field types of a config dataclass, cached."""
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
+
+
+def nested_sections(cls: type = None) -> dict[str, type]:  # type: ignore[assignment]
+    """``{field: config class}`` of the dataclass-typed fields of ``cls`` (Config's ``ovd``,
+    ``oac``, ``rnd``): derived from the annotations, so a new section is one field."""
+    cls = Config if cls is None else cls
+    return {n: t for n, t in _hints(cls).items()
+            if isinstance(t, type) and dataclasses.is_dataclass(t)}
+
+
+def _type_name(t: Any) -> str:
+    if typing.get_origin(t) is Literal:
+        return " or ".join(repr(a) for a in typing.get_args(t))
+    if t is type(None):
+        return "null"
+    return getattr(t, "__name__", None) or str(t).replace("typing.", "")
 
 
 def _coerce(name: str, typ: Any, value: Any) -> Any:
-    """Convert ``value`` to the field's declared type or raise ConfigError naming the field."""
-    t = str(typ)
-    bad = ConfigError(f"{name}={value!r}: expected {t}")
-    if t == "bool":
+    """Convert ``value`` to the real type ``typ`` (from ``typing.get_type_hints``) or raise
+    ConfigError naming the setting.
+
+    Handles bool, int, float (finite), str, ``Literal[...]``, unions (``float | str``,
+    ``X | None``), ``tuple[int, ...]``, ``dict[str, Any]`` and ``Any``; any other annotation is
+    a TypeError (a programming error, pinned by a test over every field), never a pass-through.
+    """
+    bad = ConfigError(f"{name}={value!r}: expected {_type_name(typ)}")
+    origin, args = typing.get_origin(typ), typing.get_args(typ)
+    if typ is Any:
+        return value
+    if typ is type(None):
+        if value is None:
+            return None
+        raise bad
+    if typ is bool:
         if isinstance(value, bool):
             return value
         raise bad
-    if t == "int":
+    if typ is int:
         if isinstance(value, bool):
             raise bad
         if isinstance(value, int):
@@ -291,52 +359,105 @@ def _coerce(name: str, typ: Any, value: Any) -> Any:
         if isinstance(value, float) and value.is_integer():
             return int(value)
         raise bad
-    if t == "float":
+    if typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad
         v = float(value)
         if not math.isfinite(v):
             raise ConfigError(f"{name}={value!r}: must be finite")
         return v
-    if t == "str" or t.startswith("ZPi") or t.startswith("OVDGradient"):
+    if typ is str:
         if isinstance(value, str):
             return value
         raise bad
-    if t == "float | str":
-        if isinstance(value, str):
+    if origin is Literal:
+        if isinstance(value, str) and value in args:
             return value
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise bad
-        return float(value)
-    if t.startswith("tuple[int"):
-        if isinstance(value, int) and not isinstance(value, bool):
-            return (value,)
-        if isinstance(value, (list, tuple)) and all(
-            isinstance(v, int) and not isinstance(v, bool) for v in value
-        ):
-            return tuple(value)
-        raise bad
-    if t.startswith("dict"):
-        if isinstance(value, dict):
+        raise ConfigError(f"{name}={value!r}: must be {_type_name(typ)}")
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for arm in args:
+            try:
+                return _coerce(name, arm, value)
+            except ConfigError as exc:
+                errors.append(exc)
+        if any("finite" in str(e) for e in errors):
+            raise next(e for e in errors if "finite" in str(e))
+        raise ConfigError(f"{name}={value!r}: expected "
+                          f"{' or '.join(_type_name(a) for a in args)}")
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            items = [value] if not isinstance(value, (list, tuple)) else list(value)
+            try:
+                return tuple(_coerce(name, args[0], v) for v in items)
+            except ConfigError:
+                raise ConfigError(f"{name}={value!r}: expected a list of "
+                                  f"{_type_name(args[0])}") from None
+        raise TypeError(f"config field {name}: unsupported annotation {typ!r}")
+    if origin is dict:
+        if isinstance(value, dict) and all(isinstance(k, str) for k in value):
             return dict(value)
-        raise bad
-    return value
+        raise ConfigError(f"{name}={value!r}: expected a mapping")
+    raise TypeError(f"config field {name}: unsupported annotation {typ!r}")
 
 
 def _from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"{prefix.rstrip('.') or 'config'}={data!r}: expected a mapping")
-    known = {f.name: f for f in fields(cls)}
+    hints = _hints(cls)
     for key in data:
-        if key not in known:
-            raise ConfigError(f"{prefix}{key}={data[key]!r}: unknown setting {prefix}{key!r}")
+        if key not in hints:
+            raise ConfigError(f"{prefix}{key}={data[key]!r}: unknown setting {prefix + key!r}")
     kwargs: dict[str, Any] = {}
-    for name, f in known.items():
+    for name, typ in hints.items():
         if name not in data:
             continue
         value = data[name]
-        if cls is Config and name in _NESTED:
-            kwargs[name] = _from_dict(_NESTED[name], value, prefix=f"{name}.")
+        if dataclasses.is_dataclass(typ):
+            kwargs[name] = _from_dict(typ, value, prefix=f"{prefix}{name}.")  # type: ignore[arg-type]
         else:
-            kwargs[name] = _coerce(prefix + name, f.type, value)
+            kwargs[name] = _coerce(prefix + name, typ, value)
     return cls(**kwargs)
+
+
+def section_from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    """An extension's settings (``Config.extensions[key]``) as its config class, checked."""
+    return _from_dict(cls, data, prefix)
+
+
+# -- config files ------------------------------------------------------------------------------
+def config_yaml_text(config: Config, filename: str = "config.yaml") -> str:
+    """The YAML text ``write_config_yaml`` writes: a header, then ``config.to_dict()``."""
+    import yaml
+
+    from ovde import __version__
+
+    return (f"# ovde {__version__}: the resolved config of this run.\n"
+            f"# Rerun: ovde train --config {filename} --run-dir NEW_DIR\n"
+            + yaml.safe_dump(config.to_dict(), sort_keys=False))
+
+
+def write_config_yaml(path: str | Path, config: Config) -> None:
+    """The fully resolved config, via a temporary file and a rename;
+    ``ovde train --config PATH --run-dir NEW`` reruns it."""
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(config_yaml_text(config, p.name))
+    tmp.replace(p)
+
+
+def load_config_yaml(path: str | Path) -> Config:
+    """Read a config file written by ``write_config_yaml`` (or by hand); ConfigError if bad."""
+    import yaml
+
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"config file {p}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "syntax error"
+        raise ConfigError(f"config file {p}: not valid YAML{where} ({problem})") from None
+    return Config.from_dict(data or {})

@@ -10,7 +10,7 @@ import dataclasses
 import inspect
 import textwrap
 
-from ovde.config import Config, OACConfig, OVDConfig, RNDConfig
+from ovde.config import Config, nested_sections
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -49,17 +49,32 @@ def markdown() -> str:
         "`ovde/config.py`; do not edit by hand. Set any field with `--set key=value` "
         "(nested ones as `ovd.beta=1.0`), in a preset, or in `ovde.Config(...)`.",
     ]
-    for prefix, cls in (("", Config), ("ovd.", OVDConfig), ("oac.", OACConfig),
-                        ("rnd.", RNDConfig)):
+    sections = nested_sections()
+    for prefix, cls in (("", Config), *((f"{k}.", c) for k, c in sections.items())):
         docs = field_docs(cls)
         title = cls.__name__ if not prefix else f"{cls.__name__} (`{prefix[:-1]}.*`)"
         lines += ["", f"## {title}", "", (cls.__doc__ or "").strip().splitlines()[0], "",
                   "| key | default | meaning |", "|---|---|---|"]
         for f in dataclasses.fields(cls):
-            if prefix == "" and f.name in ("ovd", "oac", "rnd"):
+            if prefix == "" and f.name in sections:
                 continue
             doc = docs.get(f.name, "").replace("|", "\\|")
             lines.append(f"| `{prefix}{f.name}` | {_default(f)} | {doc} |")
+    from ovde.registry import ALGORITHMS, components
+
+    lines += ["", "## Algorithms", "",
+              "`algo` names a learner plus an explorer (`ovde.registry`); the settings in the "
+              "last column define the algorithm and win over the config.", "",
+              "| algo | learner | explorer | defining settings | what |", "|---|---|---|---|---|"]
+    for spec in ALGORITHMS.values():
+        fixed = ", ".join(f"`{k}={v!r}`" for k, v in spec.overrides) or "-"
+        lines.append(f"| `{spec.name}` | `{spec.learner}` | `{spec.explorer}` | {fixed} | "
+                     f"{spec.description} |")
+    for kind in ("learner", "explorer"):
+        lines += ["", f"## Registered {kind}s", "", "| name | settings | what |", "|---|---|---|"]
+        for e in components(kind).values():  # type: ignore[arg-type]
+            key = f"`{e.config_key}.*`" if e.config_key else "the whole Config"
+            lines.append(f"| `{e.name}` | {key} | {e.description} |")
     return "\n".join(lines) + "\n"
 
 

@@ -121,8 +121,9 @@ def fused_quantile_huber_loss(quantiles: Tensor, target: Tensor, taus: Tensor,
     gradient w.r.t. ``quantiles`` up to float rounding (the sums are reassociated), no gradient
     into ``target`` or ``taus``. Shapes as there. Not twice differentiable.
 
-    DSAC's critic step uses this one (issue 5: the pairwise tensor's elementwise kernels were
-    the largest cost of a small update); tests/test_fast_path.py pins it to the reference.
+    DSAC's critic step uses this one (docs/benchmarks.md: the pairwise tensor's elementwise
+    kernels were the largest cost of a small update); tests/test_fast_path.py pins it to the
+    reference.
     """
     _check_quantile_loss_inputs(quantiles, target, taus)
     return _FusedQuantileHuber.apply(quantiles, target.detach(), taus.detach(), float(kappa))

@@ -2,7 +2,7 @@
 
 Both critics of a learner live in one module whose weights are shaped [E, in, out]; a forward
 pass is one ``torch.baddbmm`` per layer for the whole ensemble instead of a Python loop over
-modules (DESIGN.md section 8). The same module with E = 1 is the actor's trunk.
+modules (docs/benchmarks.md). The same module with E = 1 is the actor's trunk.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ class EnsembleMLP(nn.Module):
         if params is None:
             # ParameterList's own iteration goes through __getitem__ and a string-index check
             # per entry (13 us against 2.5 us per forward); its _parameters dict is the list.
-            ws, bs = list(self.weights._parameters.values()), list(self.biases._parameters.values())
+            ws: list[Tensor] = list(self.weights._parameters.values())  # type: ignore[arg-type]
+            bs: list[Tensor] = list(self.biases._parameters.values())  # type: ignore[arg-type]
         else:
             n = len(self.weights)
             ws, bs = params[:n], params[n:]
@@ -129,7 +130,7 @@ class _InputGradMLP(torch.autograd.Function):
     ``mlp_input_vjp`` backward. These are the kernels autograd would run for
     ``EnsembleMLP.forward(x, detached weights)``, so the values and the input gradient are the
     same numbers (tests/test_nets.py checks ``torch.equal``); the graph is one node instead of
-    about ten, which is most of the cost of an explorer's gradient at one state (issue 5).
+    about ten, which is most of the cost of an explorer's gradient at one state.
     """
 
     @staticmethod

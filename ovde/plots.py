@@ -56,24 +56,26 @@ def plot_learning_curve(metrics_csv: Path, out: Path, title: str = "") -> Path:
 
 def plot_state_visits(counts: np.ndarray, out: Path,
                       walls: Sequence[tuple[float, float, float, float]] = (),
-                      goal: tuple[float, float] | None = None, title: str = "") -> Path:
-    """Heatmap of visit counts over [-1, 1]^2 (``counts[ix, iy]``), log colour scale, with
-    the map's walls (black) and goal (blue star) drawn on top."""
+                      goal: tuple[float, float] | None = None, title: str = "",
+                      extent: tuple[float, float, float, float] = (-1.0, 1.0, -1.0, 1.0)
+                      ) -> Path:
+    """Heatmap of visit counts (``counts[ix, iy]``) over ``extent`` = (x0, x1, y0, y1),
+    log colour scale, with the map's walls (black) and goal (blue star) drawn on top."""
     from matplotlib.colors import LogNorm
 
     fig = _figure((4.6, 4.0))
     ax = fig.add_subplot(1, 1, 1)
     c = np.asarray(counts, dtype=np.float64).T  # imshow rows are y
     vmax = max(1.0, float(c.max()))
-    im = ax.imshow(np.where(c > 0, c, math.nan), origin="lower", extent=(-1, 1, -1, 1),
+    im = ax.imshow(np.where(c > 0, c, math.nan), origin="lower", extent=extent,
                    cmap="viridis", norm=LogNorm(vmin=1.0, vmax=vmax), interpolation="nearest")
     fig.colorbar(im, ax=ax, label="visits")
     for x0, y0, x1, y1 in walls:
         ax.plot([x0, x1], [y0, y1], color="black", lw=2)
     if goal is not None:
         ax.plot([goal[0]], [goal[1]], marker="*", color="tab:blue", ms=12, mec="white")
-    ax.set_xlim(-1, 1)
-    ax.set_ylim(-1, 1)
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
     ax.set_aspect("equal")
     ax.set_title(title or f"state visits ({int(c.sum())} steps)", fontsize=10)
     fig.tight_layout()

@@ -1,9 +1,66 @@
-"""Named algorithms: each is a learner plus an explorer (DESIGN.md section 1)."""
+"""Registries of learners, explorers and named algorithms: one entry each, extension by
+registration (docs/extending.md).
+
+An algorithm is a learner plus an explorer (docs/architecture.md). Each learner and explorer
+module registers its class next to the class, with the factory that builds it for a run, the
+config class of its settings and the key those settings live under (``Config.ovd``,
+``Config.oac``, ... or, for an extension without a field of its own, ``Config.extensions``).
+Named algorithms are data: a learner name, an explorer name and the settings that define the
+algorithm.
+
+This module imports neither torch nor the component modules: the built-in learners and
+explorers are imported (and so registered) the first time a component is looked up, so
+``import ovde``, ``ovde --help`` and the CLI's choices stay fast. Algorithm names are
+registered here, as data, for the same reason.
+"""
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
+
+Kind = Literal["learner", "explorer"]
+
+BUILTIN_MODULES: dict[Kind, tuple[str, ...]] = {
+    "learner": ("ovde.learners.sac", "ovde.learners.dsac"),
+    "explorer": ("ovde.explorers.sampling", "ovde.explorers.oac", "ovde.explorers.ovd",
+                 "ovde.explorers.rnd"),
+}
+"""The modules whose import registers the built-in components."""
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a factory gets besides its settings: the run's dimensions, device and stream."""
+
+    config: Any
+    """The whole resolved ``ovde.Config`` of the run."""
+    obs_dim: int
+    act_dim: int
+    device: str
+    generator: Any
+    """The component's own ``torch.Generator`` (network init and update noise for the
+    learner, explorer samples for the explorer)."""
+
+
+@dataclass(frozen=True)
+class ComponentEntry:
+    """One registered learner or explorer."""
+
+    kind: Kind
+    name: str
+    factory: Callable[[Any, BuildContext], Any]
+    """``factory(settings, ctx)`` builds the component for a run. ``settings`` is the run's
+    section of the config (``config.<config_key>``, an instance of ``config_cls``), or the
+    whole Config when ``config_key`` is None."""
+    config_key: str | None = None
+    """Where the component's settings live: a field of ``Config`` (``"ovd"``) or a key of
+    ``Config.extensions``; None: it reads the whole Config (the learners do)."""
+    config_cls: type | None = None
+    """The frozen dataclass of its settings (with a ``validate()`` method), if it has one."""
+    description: str = ""
 
 
 @dataclass(frozen=True)
@@ -11,34 +68,97 @@ class AlgorithmSpec:
     """How a named algorithm is put together."""
 
     name: str
-    learner: Literal["sac", "dsac"]
-    explorer: Literal["sampling", "oac", "ovd", "rnd"]
-    ovd_overrides: tuple[tuple[str, object], ...] = ()
-    """OVD settings that define the algorithm (z_pi, pessimistic); they win over the config."""
+    learner: str
+    explorer: str
+    overrides: tuple[tuple[str, object], ...] = ()
+    """Settings that define the algorithm, as dotted keys (``("ovd.z_pi", "quantile")``);
+    they win over the config."""
     description: str = ""
 
 
-ALGORITHMS: dict[str, AlgorithmSpec] = {
-    s.name: s
-    for s in [
-        AlgorithmSpec("sac", "sac", "sampling", description="SAC: twin scalar critics"),
-        AlgorithmSpec("dsac", "dsac", "sampling", description="DSAC: twin quantile critics"),
-        AlgorithmSpec("doac", "dsac", "oac", description="DOAC: OAC's shift on DSAC"),
-        AlgorithmSpec("ovde_g", "dsac", "ovd",
-                      (("z_pi", "gaussian"), ("pessimistic", True)),
-                      "OVD-Explorer, Gaussian Z^pi (Eq. 13)"),
-        AlgorithmSpec("ovde_q", "dsac", "ovd",
-                      (("z_pi", "quantile"), ("pessimistic", True)),
-                      "OVD-Explorer, quantile Z^pi (Eq. 14)"),
-        AlgorithmSpec("ovde_g_mean", "dsac", "ovd",
-                      (("z_pi", "gaussian"), ("pessimistic", False)),
-                      "OVDE_G(mean) / OVDE(M) ablation (Appendix E.4, E.8)"),
-        AlgorithmSpec("ovde_q_mean", "dsac", "ovd",
-                      (("z_pi", "quantile"), ("pessimistic", False)),
-                      "OVDE_Q(mean) ablation (Appendix E.8)"),
-        AlgorithmSpec("dsac_rnd", "dsac", "rnd", description="DSAC+RND (Appendix E.9)"),
-    ]
-}
+_COMPONENTS: dict[Kind, dict[str, ComponentEntry]] = {"learner": {}, "explorer": {}}
+_LOADED: set[Kind] = set()
+ALGORITHMS: dict[str, AlgorithmSpec] = {}
+"""Every named algorithm, by name (``ovde.ALGORITHMS``)."""
+
+
+def _load_builtins(kind: Kind) -> None:
+    if kind not in _LOADED:
+        _LOADED.add(kind)
+        for module in BUILTIN_MODULES[kind]:
+            importlib.import_module(module)
+
+
+def _register(kind: Kind, name: str, factory: Callable[[Any, BuildContext], Any],
+              config_key: str | None, config_cls: type | None, description: str
+              ) -> ComponentEntry:
+    if not name or not isinstance(name, str):
+        raise ValueError(f"a {kind} needs a non-empty name; got {name!r}")
+    old = _COMPONENTS[kind].get(name)
+    entry = ComponentEntry(kind, name, factory, config_key, config_cls, description)
+    if old is not None and old != entry:
+        raise ValueError(f"{kind} {name!r} is already registered ({old.factory!r})")
+    _COMPONENTS[kind][name] = entry
+    return entry
+
+
+def register_learner(name: str, factory: Callable[[Any, BuildContext], Any], *,
+                     config_key: str | None = None, config_cls: type | None = None,
+                     description: str = "") -> ComponentEntry:
+    """Register a learner: ``factory(settings, ctx)`` returns an object with ``actor``,
+    ``critic_fn``, ``update(batch)``, ``state_dict()`` and ``load_state_dict()`` (see
+    ``ovde.learners.base.ActorCriticLearner``)."""
+    return _register("learner", name, factory, config_key, config_cls, description)
+
+
+def register_explorer(name: str, factory: Callable[[Any, BuildContext], Any], *,
+                      config_key: str | None = None, config_cls: type | None = None,
+                      description: str = "") -> ComponentEntry:
+    """Register an explorer: ``factory(settings, ctx)`` returns an object following the
+    ``ovde.explorers.base.Explorer`` protocol."""
+    return _register("explorer", name, factory, config_key, config_cls, description)
+
+
+def register_algorithm(name: str, learner: str, explorer: str,
+                       overrides: dict[str, object] | None = None,
+                       description: str = "") -> AlgorithmSpec:
+    """Name a learner + explorer pair (and the settings that define it) as an algorithm.
+
+    The learner and explorer names are checked when a run is built (looking them up here
+    would import torch)."""
+    spec = AlgorithmSpec(name, learner, explorer, tuple((overrides or {}).items()), description)
+    old = ALGORITHMS.get(name)
+    if old is not None and old != spec:
+        raise ValueError(f"algorithm {name!r} is already registered as {old}")
+    ALGORITHMS[name] = spec
+    return spec
+
+
+def unregister(kind: Kind | Literal["algorithm"], name: str) -> None:
+    """Remove an entry (for tests and notebooks that redefine a component)."""
+    if kind == "algorithm":
+        ALGORITHMS.pop(name, None)
+    else:
+        _COMPONENTS[kind].pop(name, None)
+
+
+def _unknown(what: str, name: object, known: list[str]) -> ValueError:
+    return ValueError(f"unknown {what} {name!r}; choose one of {', '.join(sorted(known))}")
+
+
+def get_component(kind: Kind, name: str) -> ComponentEntry:
+    """The entry of ``name``; ValueError listing the known names otherwise."""
+    _load_builtins(kind)
+    try:
+        return _COMPONENTS[kind][name]
+    except KeyError:
+        raise _unknown(kind, name, list(_COMPONENTS[kind])) from None
+
+
+def components(kind: Kind) -> dict[str, ComponentEntry]:
+    """Every registered ``kind``, by name (imports the built-in modules)."""
+    _load_builtins(kind)
+    return dict(_COMPONENTS[kind])
 
 
 def get_algorithm(name: str) -> AlgorithmSpec:
@@ -46,6 +166,21 @@ def get_algorithm(name: str) -> AlgorithmSpec:
     try:
         return ALGORITHMS[name]
     except KeyError:
-        raise ValueError(
-            f"algo={name!r}: unknown algorithm; choose one of {', '.join(sorted(ALGORITHMS))}"
-        ) from None
+        raise _unknown("algorithm", name, list(ALGORITHMS)) from None
+
+
+# The paper's algorithms (README, "What is inside").
+register_algorithm("sac", "sac", "sampling", description="SAC: twin scalar critics")
+register_algorithm("dsac", "dsac", "sampling", description="DSAC: twin quantile critics")
+register_algorithm("doac", "dsac", "oac", description="DOAC: OAC's shift on DSAC")
+register_algorithm("ovde_g", "dsac", "ovd", {"ovd.z_pi": "gaussian", "ovd.pessimistic": True},
+                   "OVD-Explorer, Gaussian Z^pi (Eq. 13)")
+register_algorithm("ovde_q", "dsac", "ovd", {"ovd.z_pi": "quantile", "ovd.pessimistic": True},
+                   "OVD-Explorer, quantile Z^pi (Eq. 14)")
+register_algorithm("ovde_g_mean", "dsac", "ovd",
+                   {"ovd.z_pi": "gaussian", "ovd.pessimistic": False},
+                   "OVDE_G(mean) / OVDE(M) ablation (Appendix E.4, E.8)")
+register_algorithm("ovde_q_mean", "dsac", "ovd",
+                   {"ovd.z_pi": "quantile", "ovd.pessimistic": False},
+                   "OVDE_Q(mean) ablation (Appendix E.8)")
+register_algorithm("dsac_rnd", "dsac", "rnd", description="DSAC+RND (Appendix E.9)")

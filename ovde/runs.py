@@ -1,12 +1,9 @@
-"""Run directories: what a checkpoint holds, how it is restored, and the final summary.
+"""Run directories: create, resume, finish; signals; the final summary (docs/runs.md).
 
-``trainer_state(trainer)`` gathers everything an exact continuation needs (docs/runs.md):
-networks, optimisers and temperature (the learner's ``state_dict``), the explorer's state, the
-replay buffer, every random stream (the trainer's torch generators and numpy generator,
-Python's ``random``, numpy's and torch's global state), both envs' RNGs and internal state
-(``get_state``/``set_state`` where the env has them), the episode and epoch in progress,
-counters and the metrics so far. Tensors stay tensors; everything else travels as JSON text,
-so a checkpoint is read with ``torch.load(weights_only=True)`` and nothing else.
+``train(config, run_dir)`` is ``ovde.train``: it builds a ``Trainer`` with the run's callbacks
+(metrics.csv, the non-finite guard, TensorBoard, progress, state visits, the user's own, the
+checkpointer), runs it to its total steps, and writes summary.json and the figures. What a
+checkpoint holds is ``Trainer.state_dict``'s business; how it is written, ``ovde.checkpoint``'s.
 """
 
 from __future__ import annotations
@@ -14,171 +11,254 @@ from __future__ import annotations
 import json
 import math
 import platform
-import random
-import warnings
+import shutil
+import signal
+import sys
+import threading
+from collections.abc import Iterable
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import gymnasium as gym
 import numpy as np
-import torch
 
-from ovde.config import Config
+from ovde.callbacks import (
+    Callback,
+    CallbackList,
+    Checkpointer,
+    MetricsCSV,
+    NonFiniteGuard,
+    ProgressReport,
+    StateVisits,
+    TensorBoard,
+    position_spec,
+)
+from ovde.config import Config, ConfigError, load_config_yaml, write_config_yaml
+from ovde.errors import NonFiniteError, RunError, RunFinished, RunInterrupted
+from ovde.progress import Mode as ProgressMode
 
 if TYPE_CHECKING:
-    from ovde.train import Trainer
+    from ovde.trainer import Trainer
+
+__all__ = ["NonFiniteError", "RunError", "RunFinished", "RunInterrupted", "RunResult", "train"]
 
 RUN_FILES = ("config.yaml", "metrics.csv", "summary.json", "checkpoints")
 """What a run directory holds (plus optional ``tb/``, ``state_visits.npy`` and PNGs)."""
 
 
-# -- env state ---------------------------------------------------------------------------------
-def _chain(env: gym.Env[Any, Any]) -> list[gym.Env[Any, Any]]:
-    chain = [env]
-    while isinstance(chain[-1], gym.Wrapper):
-        chain.append(chain[-1].env)
-    return chain
+@dataclass
+class RunResult:
+    """What one training run produced."""
+
+    config: Config
+    metrics: list[dict[str, float]]
+    """One dict per epoch: the metrics.csv row (``ovde.trainer.METRIC_COLUMNS`` first)."""
+    run_dir: Path | None = None
+    wall_s: float = 0.0
+    env_steps: int = 0
+
+    @property
+    def final_eval_return(self) -> float:
+        return self.metrics[-1]["eval_return_mean"] if self.metrics else math.nan
 
 
-def env_state(env: gym.Env[Any, Any]) -> dict[str, Any]:
-    """A JSON-able snapshot of an env: every wrapper's step counter (``TimeLimit``), the base
-    env's ``np_random`` and its internal state.
+class _StopFlag:
+    """Set by SIGINT/SIGTERM; the loop checks it after every step (a safe point)."""
 
-    The internal state comes from the env's own ``get_state()`` (GridChaos, the noisy MuJoCo
-    tasks); for other MuJoCo envs from their ``data`` (qpos, qvel, act, warm start, time); for
-    classic-control envs from their ``state`` array. ``kind`` is None when none of these
-    exists: such an env restarts its episode on resume (a warning says so).
-    """
-    u = env.unwrapped
-    out: dict[str, Any] = {
-        "elapsed_steps": [getattr(w, "_elapsed_steps", None) for w in _chain(env)],
-        "np_random": u.np_random.bit_generator.state, "kind": None, "state": None,
-    }
-    if callable(getattr(u, "get_state", None)):
-        out["kind"], out["state"] = "get_state", u.get_state()
-    elif hasattr(u, "data") and hasattr(u, "model") and hasattr(u.data, "qpos"):
-        d = u.data
-        out["kind"] = "mujoco"
-        out["state"] = {"qpos": d.qpos.tolist(), "qvel": d.qvel.tolist(), "act": d.act.tolist(),
-                        "ctrl": d.ctrl.tolist(), "qacc_warmstart": d.qacc_warmstart.tolist(),
-                        "time": float(d.time)}
-    elif isinstance(getattr(u, "state", None), np.ndarray):
-        out["kind"] = "array"
-        out["state"] = {"value": u.state.tolist(), "dtype": str(u.state.dtype)}
-    return out
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def __call__(self) -> bool:
+        return self.signum is not None
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        self.signum = signum
+        # A second signal is not caught: it stops the process the usual way.
+        signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
+                      else signal.SIG_DFL)
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+
+    def restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old.clear()
 
 
-def restore_env_state(env: gym.Env[Any, Any], state: dict[str, Any]) -> bool:
-    """Apply :func:`env_state`'s snapshot to a freshly reset env of the same config.
+def _has_checkpoint(run_dir: Path) -> bool:
+    from ovde.checkpoint import latest_checkpoint
 
-    Returns False when the env's internal state could not be restored (then it is left at a
-    fresh episode and the caller resets its own episode bookkeeping).
-    """
-    u = env.unwrapped
-    for w, n in zip(_chain(env), state["elapsed_steps"], strict=False):
-        if n is not None and hasattr(w, "_elapsed_steps"):
-            w._elapsed_steps = n  # type: ignore[attr-defined]
-    u.np_random.bit_generator.state = state["np_random"]
-    kind, s = state["kind"], state["state"]
-    if kind == "get_state":
-        u.set_state(s)  # type: ignore[attr-defined]
-    elif kind == "mujoco":
-        import mujoco
+    return latest_checkpoint(run_dir / "checkpoints") is not None
 
-        d = u.data  # type: ignore[attr-defined]
-        d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:] = s["qpos"], s["qvel"], s["act"], s["ctrl"]
-        d.time = s["time"]
-        mujoco.mj_forward(u.model, d)  # type: ignore[attr-defined]
-        d.qacc_warmstart[:] = s["qacc_warmstart"]
-    elif kind == "array":
-        u.state = np.asarray(s["value"], dtype=s["dtype"])  # type: ignore[attr-defined]
+
+def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str, Any] | None]:
+    """The config and checkpoint state to continue ``run_dir`` with. A run stopped before
+    its first checkpoint restarts from step 0 with its own config.yaml (state None)."""
+    from ovde.checkpoint import latest_checkpoint, load_checkpoint
+    from ovde.trainer import checkpoint_config
+
+    if not run_dir.is_dir():
+        raise RunError(f"--resume {run_dir}: no such run directory")
+    found = latest_checkpoint(run_dir / "checkpoints")
+    if found is None:
+        if not (run_dir / "config.yaml").is_file():
+            raise RunError(f"--resume {run_dir}: not a run directory (no config.yaml and no "
+                           "checkpoint)")
+        saved = load_config_yaml(run_dir / "config.yaml").resolved()
+        state = None
     else:
-        return False
-    return True
+        state = load_checkpoint(*found)
+        saved = checkpoint_config(state)
+    if config is not None and config.resolved() != saved:
+        raise RunError(f"--resume {run_dir}: the given config differs from the run's; "
+                       "a resumed run keeps its own config")
+    if state is not None:
+        meta_steps = json.loads(state["meta"])["env_steps"]
+        if meta_steps >= saved.total_steps and (run_dir / "summary.json").exists():
+            raise RunFinished(f"run {run_dir} is already finished ({meta_steps} of "
+                              f"{saved.total_steps} steps, summary.json written); nothing to do")
+    return saved, state
 
 
-# -- trainer state -----------------------------------------------------------------------------
-def _python_random_state() -> list[Any]:
-    version, internal, gauss = random.getstate()
-    return [version, list(internal), gauss]
+def _clear_partial(run_dir: Path) -> None:
+    """Remove what a run stopped before its first checkpoint left (metrics, events)."""
+    for name in ("metrics.csv", "summary.json"):
+        (run_dir / name).unlink(missing_ok=True)
+    shutil.rmtree(run_dir / "tb", ignore_errors=True)
 
 
-def _numpy_global_state() -> list[Any]:
-    name, keys, pos, has_gauss, cached = np.random.get_state()  # type: ignore[misc]  # noqa: NPY002
-    return [name, [int(k) for k in keys], int(pos), int(has_gauss), float(cached)]
+def run_callbacks(trainer: Trainer, run_dir: Path | None, *, tensorboard: bool,
+                  progress: ProgressMode, user: Iterable[Callback]) -> Checkpointer | None:
+    """Install the run's callbacks on ``trainer`` in their order (module docstring);
+    returns the Checkpointer (None without a run directory)."""
+    cbs: list[Callback] = []
+    ckpt = None
+    if run_dir is not None:
+        cbs += [MetricsCSV(run_dir / "metrics.csv")]
+    cbs.append(NonFiniteGuard(run_dir / "checkpoints" if run_dir is not None else None))
+    if tensorboard and run_dir is not None:
+        cbs.append(TensorBoard(run_dir / "tb"))
+    cbs.append(ProgressReport(progress))
+    if position_spec(trainer.env) is not None:
+        cbs.append(StateVisits(trainer.env))
+    cbs += list(user)
+    if run_dir is not None:
+        cfg = trainer.config
+        ckpt = Checkpointer(run_dir / "checkpoints", cfg.checkpoint_every,
+                            cfg.checkpoint_every_s)
+        cbs.append(ckpt)
+    for c in cbs:
+        trainer.callbacks.append(c)
+    return ckpt
 
 
-def trainer_state(tr: Trainer) -> dict[str, Any]:
-    """Everything ``restore_trainer`` needs to continue ``tr`` exactly (see the module doc)."""
-    meta = {
-        "env_steps": tr.env_steps, "epoch": tr.epoch, "episode_return": tr.episode_return,
-        "wall_s": tr.wall_s, "metrics": tr.metrics, "train_returns": tr.epoch_train_returns,
-        "acc_counts": tr.epoch_acc.counts, "first_train_goal_epoch": tr.first_train_goal_epoch,
-        "env": env_state(tr.env), "eval_env": env_state(tr.eval_env),
-        "warmup_rng": tr.warmup_rng.bit_generator.state,
-        "python_random": _python_random_state(), "numpy_global": _numpy_global_state(),
-    }
-    gens = {"net_gen": tr.net_gen, "act_gen": tr.act_gen, "replay_gen": tr.replay_gen,
-            "explore_gen": tr.explore_gen}
-    state: dict[str, Any] = {
-        "config": json.dumps(tr.config.to_dict()),
-        "meta": json.dumps(meta),
-        "learner": tr.learner.state_dict(),
-        "explorer": tr.explorer.state_dict(),
-        "replay": tr.buffer.state_dict(),
-        "generators": {k: g.get_state() for k, g in gens.items()},
-        "torch_rng": torch.get_rng_state(),
-        "acc_sums": {k: v.detach().cpu().clone() for k, v in tr.epoch_acc.sums.items()},
-        "obs": torch.from_numpy(np.array(tr.obs, copy=True)),
-    }
-    if tr.visit_counts is not None:
-        state["visit_counts"] = torch.from_numpy(tr.visit_counts.copy())
-    return state
+def train(config: Config | None = None, run_dir: str | Path | None = None, *,
+          resume: bool = False, callbacks: Iterable[Callback] = (), tensorboard: bool = False,
+          progress: ProgressMode = "none", handle_signals: bool = False) -> RunResult:
+    """Run one experiment to ``config.total_steps``; with ``run_dir``, write a run directory.
 
+    A run directory (docs/runs.md) holds config.yaml, metrics.csv (rewritten every epoch),
+    checkpoints/ (every ``config.checkpoint_every`` epochs, every ``checkpoint_every_s``
+    seconds, and at the end), tb/ (with ``tensorboard``), and at the end summary.json,
+    learning_curve.png and, for envs with a 2-D position (GridChaos), state_visits.npy and
+    state_visits.png. Nothing is written before the config, the env and the networks have been
+    built without error.
 
-def checkpoint_config(state: dict[str, Any]) -> Config:
-    """The config a checkpoint was written with."""
-    return Config.from_dict(json.loads(state["config"]))
+    Args:
+        config: the run's config; with ``resume`` it may be None (the run's own is used).
+        run_dir: a new (absent or empty) folder, or with ``resume`` an existing run's.
+        resume: continue ``run_dir`` from its last checkpoint, exactly; a run stopped before
+            its first checkpoint starts again from step 0 with its config.yaml.
+        callbacks: the user's ``ovde.callbacks.Callback`` objects, called after the built-in
+            ones and before the checkpointer.
+        tensorboard: also write TensorBoard events to ``run_dir/tb``.
+        progress: "auto", "bar", "log" or "none" (see ``ovde.progress``).
+        handle_signals: SIGINT/SIGTERM finish the current step, write a checkpoint and raise
+            RunInterrupted (main thread only).
 
+    Raises:
+        ConfigError, RunError, CheckpointError: before anything is written.
+        RunFinished: ``resume`` of a finished run (nothing is done).
+        NonFiniteError: training diverged; the last good checkpoint is kept.
+        RunInterrupted: a signal stopped the run (a checkpoint was written first).
+    """
+    from ovde.trainer import Trainer
 
-def restore_trainer(tr: Trainer, state: dict[str, Any]) -> None:
-    """Load a ``trainer_state`` snapshot into a freshly built Trainer of the same config."""
-    meta = json.loads(state["meta"])
-    tr.learner.load_state_dict(state["learner"])
-    tr.explorer.load_state_dict(state["explorer"])
-    tr.buffer.load_state_dict(state["replay"])
-    gens = {"net_gen": tr.net_gen, "act_gen": tr.act_gen, "replay_gen": tr.replay_gen,
-            "explore_gen": tr.explore_gen}
-    for k, g in gens.items():
-        g.set_state(state["generators"][k])
-    torch.set_rng_state(state["torch_rng"])
-    tr.warmup_rng.bit_generator.state = meta["warmup_rng"]
-    v, internal, gauss = meta["python_random"]
-    random.setstate((v, tuple(internal), gauss))
-    name, keys, pos, has_gauss, cached = meta["numpy_global"]
-    np.random.set_state(  # noqa: NPY002 - the legacy global state, saved for completeness
-        (name, np.array(keys, dtype=np.uint32), pos, has_gauss, cached))
+    out_dir = Path(run_dir) if run_dir is not None else None
+    state = None
+    restart = False
+    if resume:
+        if out_dir is None:
+            raise RunError("resume needs the run directory")
+        config, state = _open_resume(out_dir, config)
+        restart = state is None
+    elif out_dir is not None and out_dir.exists() and (
+            not out_dir.is_dir() or any(out_dir.iterdir())):
+        if out_dir.is_dir() and (out_dir / "config.yaml").is_file() \
+                and not _has_checkpoint(out_dir):
+            raise RunError(f"--run-dir {out_dir} holds a run stopped before its first "
+                           f"checkpoint; restart it with --resume {out_dir} (from step 0, "
+                           "with its config.yaml) or choose a new directory")
+        raise RunError(f"--run-dir {out_dir} already exists; continue it with --resume "
+                       f"{out_dir} or choose a new directory")
+    if config is None:
+        raise ConfigError("a config is needed")
+    if not isinstance(config, Config):
+        raise ConfigError(f"config must be an ovde.Config; got {type(config).__name__}")
+    if tensorboard and out_dir is not None:  # fail before building or writing anything
+        TensorBoard.writer_class()
+    user = CallbackList(callbacks).callbacks  # checked before anything is built
 
-    tr.env_steps, tr.epoch = int(meta["env_steps"]), int(meta["epoch"])
-    tr.wall_s = float(meta["wall_s"])
-    tr.metrics = [{k: float(x) for k, x in row.items()} for row in meta["metrics"]]
-    tr.first_train_goal_epoch = meta["first_train_goal_epoch"]
-    tr.epoch_train_returns = [float(x) for x in meta["train_returns"]]
-    tr.epoch_acc.sums = {k: t.to(tr.device) for k, t in state["acc_sums"].items()}
-    tr.epoch_acc.counts = {k: int(n) for k, n in meta["acc_counts"].items()}
-    if tr.visit_counts is not None and "visit_counts" in state:
-        tr.visit_counts[...] = state["visit_counts"].numpy()
-    restore_env_state(tr.eval_env, meta["eval_env"])
-    if restore_env_state(tr.env, meta["env"]):
-        tr.obs = state["obs"].numpy().copy()
-        tr.episode_return = float(meta["episode_return"])
-    else:
-        warnings.warn(f"env {tr.config.env_id!r} cannot save its internal state: the resumed "
-                      "run starts a new episode, so it will not match an uninterrupted run "
-                      "exactly", stacklevel=2)
-        tr.obs, _ = tr.env.reset()
-        tr.episode_return = 0.0
+    trainer = Trainer(config)
+    stop = _StopFlag()
+    try:
+        if state is not None:
+            trainer.load_state_dict(state)  # before the callbacks: they take their own state
+        ckpt = run_callbacks(trainer, out_dir, tensorboard=tensorboard, progress=progress,
+                             user=user)
+        if state is not None:
+            trainer.callbacks.load_state_dict(state.get("callbacks", {}))
+        if out_dir is not None:
+            if restart:
+                _clear_partial(out_dir)
+                if progress != "none":
+                    print(f"[ovde] {out_dir} has no checkpoint yet: starting it again from "
+                          "step 0 with its config.yaml", file=sys.stderr)
+            (out_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+            write_config_yaml(out_dir / "config.yaml", trainer.config)
+        trainer.callbacks.on_run_start(trainer, out_dir)
+        if handle_signals:
+            stop.install()
+        while not trainer.done:
+            row = trainer.run_epoch(stop=stop)
+            if trainer.done:
+                break
+            if row is None or stop():  # a signal: checkpoint, then stop
+                if ckpt is not None:
+                    ckpt.save(trainer)
+                raise RunInterrupted(stop.signum or signal.SIGINT, trainer.env_steps, out_dir)
+        if ckpt is not None and out_dir is not None:
+            ckpt.save(trainer)
+            write_json_atomic(out_dir / "summary.json", summary(trainer))
+            from ovde import plots
+
+            cfg = trainer.config
+            plots.plot_learning_curve(out_dir / "metrics.csv", out_dir / "learning_curve.png",
+                                      title=f"{cfg.algo} on {cfg.env_id}, seed {cfg.seed}")
+        trainer.callbacks.on_run_end(trainer)
+    finally:
+        stop.restore()
+        try:
+            trainer.callbacks.close()
+        finally:
+            trainer.close()
+    return RunResult(trainer.config, trainer.metrics, out_dir, trainer.wall_s, trainer.env_steps)
 
 
 # -- summary -----------------------------------------------------------------------------------
@@ -190,7 +270,6 @@ def versions() -> dict[str, str | None]:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = None
-    out["torch"] = torch.__version__
     return out
 
 

@@ -64,7 +64,7 @@ def test_resume_errors(tmp_path, capsys):
     _one_error_line(capsys, "no such run directory")
     (tmp_path / "empty").mkdir()
     assert main(["train", "--resume", str(tmp_path / "empty")]) == 2
-    _one_error_line(capsys, "no checkpoint to resume from")
+    _one_error_line(capsys, "not a run directory")
     assert main(["train", "--resume", str(tmp_path / "empty"), "--seed", "3"]) == 2
     _one_error_line(capsys, "keeps the run's own settings", "--seed")
     assert list((tmp_path / "empty").iterdir()) == []

@@ -5,7 +5,7 @@ import numpy as np
 import torch
 
 from ovde import Config
-from ovde.train import Trainer
+from ovde.trainer import Trainer
 
 SMALL = dict(total_steps=400, steps_per_epoch=200, batch_size=16, hidden_sizes=(16, 16),
              n_quantiles=4, eval_episodes=0, buffer_size=400)

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from ovde import ovd
+from ovde import oac_math
+from ovde import ovd_math as ovd
 from ovde.config import ConfigError, OACConfig, OVDConfig
 from ovde.explorers import oac as oac_explorer
 from ovde.explorers import ovd as ovd_explorer
@@ -178,9 +179,9 @@ def test_oac_shift_matches_finite_differences():
                                       action_bias=BIAS)
     with torch.no_grad():
         fd = _central_difference(
-            lambda u: ovd.oac_upper_bound(critic(obs, squash(u, SCALE, BIAS)), cfg.beta_ub)[0],
+            lambda u: oac_math.oac_upper_bound(critic(obs, squash(u, SCALE, BIAS)), cfg.beta_ub)[0],
             mu)
-    torch.testing.assert_close(out.mean - mu, ovd.oac_shift(fd, std, cfg.delta),
+    torch.testing.assert_close(out.mean - mu, oac_math.oac_shift(fd, std, cfg.delta),
                                rtol=1e-6, atol=1e-8)
 
 

@@ -181,3 +181,38 @@ def test_fused_explorer_step_checks_the_critic_inputs_before_compiling():
     with pytest.raises(ValueError, match=r"obs \[B, 3\].*\(1, 5\)"):
         ovd_explorer.behaviour_mean(torch.zeros(1, 5), torch.zeros(1, 2), torch.ones(1, 2),
                                     critic, OVDConfig(compile=True))
+
+
+def test_fast_adam_takes_its_direct_path_on_the_private_api(monkeypatch):
+    # FastAdam calls private torch API (torch._fused_adam_, torch._foreach_add_, the optimizer
+    # hook registries). Kept because benchmarks/adam_ab.py measured a gain outside the noise
+    # (docs/benchmarks.md). If torch renames or changes any of it, this fails loudly instead of
+    # the fast path silently falling back to Adam.step (or calling a changed kernel).
+    import torch.optim.optimizer as opt_mod
+
+    for name in ("_global_optimizer_pre_hooks", "_global_optimizer_post_hooks"):
+        assert isinstance(getattr(opt_mod, name), dict), name
+    for fn in ("_fused_adam_", "_foreach_add_"):
+        assert callable(getattr(torch, fn)), fn
+    calls = []
+    real = torch._fused_adam_
+
+    def counting(*args, **kwargs):
+        calls.append(sorted(kwargs))
+        return real(*args, **kwargs)
+
+    learner = DSAC(Config(algo="dsac", hidden_sizes=(16, 16), n_quantiles=4, batch_size=32),
+                   5, 2, torch.Generator().manual_seed(0))
+    learner.update(_batch(b=32, seed=0))  # the first step builds the optimiser state
+    assert learner.critic_opt._fast_lists() is not None  # the direct path is available
+    monkeypatch.setattr(torch, "_fused_adam_", counting)
+
+    def no_fallback(self, closure=None):
+        raise AssertionError("FastAdam fell back to Adam.step")
+
+    monkeypatch.setattr(torch.optim.Adam, "step", no_fallback)
+    learner.update(_batch(b=32, seed=1))
+    # Critic step, then actor + temperature in one call: two direct kernel calls.
+    assert len(calls) == 2
+    assert calls[0] == ["amsgrad", "beta1", "beta2", "eps", "found_inf", "grad_scale", "lr",
+                        "maximize", "weight_decay"]

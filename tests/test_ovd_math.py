@@ -1,4 +1,4 @@
-"""Hand-computed numbers for the pure OVD / OAC math in ovde/ovd.py (arithmetic in comments)."""
+"""Hand-computed numbers for the pure math of ovde/ovd_math.py and ovde/oac_math.py."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import math
 import pytest
 import torch
 
-from ovde import ovd
+from ovde import oac_math
+from ovde import ovd_math as ovd
 
 F64 = torch.float64
 EPS = 1e-6
@@ -150,11 +151,11 @@ def test_oac_shift_hand_computed():
     # Sigma g = [3, 16]; g^T Sigma g = 9 + 64 = 73; ||g||_Sigma = sqrt(73) = 8.5440037453.
     # shift = 2 * [3, 16] / 8.5440037453 = [0.7022469, 3.7453168].
     # check: shift^T Sigma^-1 shift = 4 * (9 / 1 + 256 / 4) / 73 = 4 = 2 delta.
-    shift = ovd.oac_shift(torch.tensor([[3.0, 4.0]], dtype=F64),
+    shift = oac_math.oac_shift(torch.tensor([[3.0, 4.0]], dtype=F64),
                           torch.tensor([[1.0, 2.0]], dtype=F64), 2.0, eps=0.0)
     torch.testing.assert_close(shift, torch.tensor([[0.7022468832, 3.7453167106]], dtype=F64))
     # the default eps = 1e-5 on the norm scales it by 8.544 / (8.544 + 1e-5)
-    torch.testing.assert_close(ovd.oac_shift(torch.tensor([[3.0, 4.0]], dtype=F64),
+    torch.testing.assert_close(oac_math.oac_shift(torch.tensor([[3.0, 4.0]], dtype=F64),
                                              torch.tensor([[1.0, 2.0]], dtype=F64), 2.0),
                                shift * 8.5440037453 / (8.5440037453 + 1e-5), rtol=1e-9, atol=0)
 
@@ -164,18 +165,18 @@ def test_oac_shift_has_sigma_inverse_norm_sqrt_2_delta():
     g = torch.randn(8, 5, generator=gen, dtype=F64) * 10
     std = torch.rand(8, 5, generator=gen, dtype=F64) + 0.1
     delta = 23.53
-    shift = ovd.oac_shift(g, std, delta, eps=0.0)
+    shift = oac_math.oac_shift(g, std, delta, eps=0.0)
     norm = torch.sqrt((shift * shift / std**2).sum(-1))
     torch.testing.assert_close(norm, torch.full((8,), math.sqrt(2 * delta), dtype=F64),
                                rtol=1e-12, atol=0)
     # with the default guard eps the norm is sqrt(2 delta) * n / (n + eps), n = ||g||_Sigma
     n = torch.sqrt((g * g * std**2).sum(-1))
-    guarded = ovd.oac_shift(g, std, delta)
+    guarded = oac_math.oac_shift(g, std, delta)
     torch.testing.assert_close(torch.sqrt((guarded * guarded / std**2).sum(-1)),
-                               math.sqrt(2 * delta) * n / (n + ovd.OAC_NORM_EPS),
+                               math.sqrt(2 * delta) * n / (n + oac_math.OAC_NORM_EPS),
                                rtol=1e-12, atol=0)
     # zero gradient: zero shift, not NaN
-    assert torch.equal(ovd.oac_shift(torch.zeros(1, 2), torch.ones(1, 2), delta),
+    assert torch.equal(oac_math.oac_shift(torch.zeros(1, 2), torch.ones(1, 2), delta),
                        torch.zeros(1, 2))
 
 
@@ -183,12 +184,12 @@ def test_oac_upper_bound_hand_computed():
     # Q_1 = mean [0, 1, 2, 3] = 1.5; Q_2 = mean [2, 1, 4, 7] = 3.5; mean 2.5, std |2| / 2 = 1.
     # Q_UB = 2.5 + 4.66 * 1 = 7.16.
     q = torch.tensor([[[0.0, 1.0, 2.0, 3.0], [2.0, 1.0, 4.0, 7.0]]], dtype=F64)
-    q_ub, sigma = ovd.oac_upper_bound(q, 4.66)
+    q_ub, sigma = oac_math.oac_upper_bound(q, 4.66)
     torch.testing.assert_close(q_ub, t(7.16))
     torch.testing.assert_close(sigma, t(1.0))
     # identical critics: std 0 and a finite (zero) gradient of the std term
     same = torch.ones(1, 2, 3, dtype=F64, requires_grad=True)
-    q_ub, sigma = ovd.oac_upper_bound(same, 4.66)
+    q_ub, sigma = oac_math.oac_upper_bound(same, 4.66)
     (d,) = torch.autograd.grad(q_ub.sum(), same)
     assert torch.isfinite(d).all() and sigma.item() == 0.0
     torch.testing.assert_close(d, torch.full_like(same, 1 / 6))  # only the mean: 1 / (E N)

@@ -19,10 +19,11 @@ import torch
 import ovde
 from ovde import Config
 from ovde.cli import main
+from ovde.envs.state import env_state, restore_env_state
 from ovde.presets import load_preset, preset_names
 from ovde.progress import Progress
-from ovde.runs import env_state, last_fraction_mean, restore_env_state
-from ovde.train import METRIC_COLUMNS, Trainer
+from ovde.runs import last_fraction_mean
+from ovde.trainer import METRIC_COLUMNS, Trainer
 
 # A few thousand steps would do; 1200 keeps the four processes per algorithm well under a
 # minute on 2 cores while leaving about 1000 steps of learning after the first checkpoint.
@@ -43,7 +44,7 @@ def _rows_without_wall(path: Path) -> list[dict[str, str]]:
     """metrics.csv minus wall_s, the one column that differs between two identical runs."""
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
-    assert rows and list(rows[0]) == list(METRIC_COLUMNS)
+    assert rows and list(rows[0])[:len(METRIC_COLUMNS)] == list(METRIC_COLUMNS)
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
 
@@ -230,11 +231,11 @@ def test_presets_are_data_with_the_paper_values():
 def test_cli_preset_then_flags_then_set():
     import argparse
 
-    from ovde.cli import _train_parser, build_config
+    from ovde.commands.train import add_parser, build_config
 
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
-    _train_parser(sub)
+    add_parser(sub)
     args = parser.parse_args(["train", "--preset", "paper-noisy-mujoco", "--env",
                               "ovde/NoisyHopper-v0", "--seed", "3", "--set",
                               "env_kwargs.horizon=250", "--set", "steps_per_epoch=250"])

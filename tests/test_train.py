@@ -8,7 +8,8 @@ import torch
 
 from ovde import ALGORITHMS, Config, ConfigError
 from ovde.cli import main
-from ovde.train import METRIC_COLUMNS, train
+from ovde.runs import train
+from ovde.trainer import METRIC_COLUMNS
 
 TINY = dict(env_id="ovde/GridChaos-v0", total_steps=500, steps_per_epoch=250, learning_starts=100,
             batch_size=32, hidden_sizes=(32, 32), n_quantiles=8, eval_episodes=1,
@@ -68,7 +69,8 @@ def test_cli_train_writes_metrics(tmp_path, capsys):
     assert rc == 0
     with (run_dir / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert list(rows[0]) == list(METRIC_COLUMNS)
+    # The fixed columns first, then what the learner records besides them, sorted.
+    assert list(rows[0]) == [*METRIC_COLUMNS, "entropy_coef_loss", "q_mean"]
     assert rows[-1]["env_steps"] == "300.0"
 
 
@@ -95,7 +97,7 @@ def test_dsac_learns_pendulum():
 def test_run_steps_runs_exactly_n_steps_and_leaves_the_epoch_open():
     # What benchmarks/speed.py times: n act/step/store/update iterations, whatever the epoch
     # arithmetic says, no evaluation and no metrics row; run_epoch then finishes the epoch.
-    from ovde.train import Trainer
+    from ovde.trainer import Trainer
 
     cfg = Config(algo="sac", env_id="ovde/GridChaos-v0", total_steps=400, steps_per_epoch=200,
                  learning_starts=50, eval_episodes=1, buffer_size=400, hidden_sizes=(8, 8),

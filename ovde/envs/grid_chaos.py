@@ -153,6 +153,10 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    position_dims = (0, 1)
+    """The observation entries holding the agent's position (``ovde.callbacks.position_spec``)."""
+    position_bounds = ((-1.0, 1.0), (-1.0, 1.0))
+    """The map's extent along x and y."""
 
     def __init__(
         self,
@@ -206,7 +210,8 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
             ]
         border = [(-1.0, -1.0, 1.0, -1.0), (1.0, -1.0, 1.0, 1.0),
                   (1.0, 1.0, -1.0, 1.0), (-1.0, 1.0, -1.0, -1.0)]
-        self.walls: list[Segment] = [tuple(map(float, w)) for w in [*border, *interior_walls]]
+        self.walls: list[Segment] = [tuple(map(float, w))  # type: ignore[misc]
+                                     for w in [*border, *interior_walls]]
         # (x0, y0, sx, sy, xmin, xmax, ymin, ymax) per wall, for the swept-box pre-filter.
         self._wall_data = [
             (x0, y0, x1 - x0, y1 - y0, min(x0, x1), max(x0, x1), min(y0, y1), max(y0, y1))

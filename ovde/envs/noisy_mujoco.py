@@ -1,9 +1,9 @@
 """The five noisy MuJoCo tasks of Section 5.3 (Table 3), on the Gymnasium v5 tasks.
 
-Each is its base v5 task (the paper used v2, which needs the dead mujoco-py; DESIGN.md
-section 5) with :class:`ovde.envs.noisy.HeteroscedasticActionNoise` and a ``horizon``: 100 by
-default, as in Section 5.3 ("limits the length for an episode to 100 steps", Appendix E.6),
-250-1000 for Appendix E.6. Our choices, kept fixed (docs/envs.md gives the reasons):
+Each is its base v5 task (the paper used v2, which needs the dead mujoco-py; docs/envs.md)
+with :class:`ovde.envs.noisy.HeteroscedasticActionNoise` and a ``horizon``: 100 by default, as
+in Section 5.3 ("limits the length for an episode to 100 steps", Appendix E.6), 250-1000 for
+Appendix E.6. Our choices, kept fixed (docs/envs.md gives the reasons):
 
 - a gust on a step with probability ``noise_prob = 0.5``;
 - variances ``noise_var = (0.5, 0.1)`` in region 0 / region 1, in squared half-action-range

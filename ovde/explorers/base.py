@@ -8,7 +8,7 @@ An explorer's core is a batched, stateless function
 that knows nothing of our learner. ``critic`` is any callable ``(obs [B, O], action [B, A]) ->
 quantiles [B, E, N]`` (a scalar critic returns N = 1); it is evaluated at the squashed and
 scaled action ``tanh(u) * action_scale + action_bias`` and the shift is applied to the
-pre-tanh mean ``u`` (DESIGN.md section 4, "Where the shift happens"). The behaviour policy is
+pre-tanh mean ``u`` (docs/decisions.md, "where the shift happens"). The behaviour policy is
 then ``tanh(mu_E + std * eps)`` with Sigma_E = Sigma_T (Eq. 16).
 
 Each explorer module also offers a small stateful object (``Explorer``) that the training loop

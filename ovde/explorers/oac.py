@@ -20,7 +20,8 @@ from ovde.explorers.base import (
     grad_wrt,
     squash,
 )
-from ovde.ovd import oac_shift, oac_upper_bound
+from ovde.oac_math import oac_shift, oac_upper_bound
+from ovde.registry import register_explorer
 
 DIAGNOSTICS = ("sigma_epistemic", "shift_norm")
 """Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
@@ -80,3 +81,7 @@ class OACExplorer(ActionShiftExplorer):
                        critic: CriticFn) -> ExploreOutput:
         return behaviour_mean(obs, pre_tanh_mean, std, critic, self.config,
                               action_scale=self.action_scale, action_bias=self.action_bias)
+
+
+register_explorer("oac", lambda settings, ctx: OACExplorer(settings), config_key="oac",
+                  config_cls=OACConfig, description="OAC's optimistic shift (DOAC on DSAC)")

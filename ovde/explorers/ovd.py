@@ -25,7 +25,8 @@ from ovde.explorers.base import (
     squash,
 )
 from ovde.nets import mlp_forward_keep_relu, mlp_input_vjp
-from ovde.ovd import ovd_surrogate, ovd_terms, surrogate_weights, z_bar_cotangent
+from ovde.ovd_math import ovd_surrogate, ovd_terms, surrogate_weights, z_bar_cotangent
+from ovde.registry import register_explorer
 
 DIAGNOSTICS = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "shift_norm")
 """Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
@@ -200,3 +201,8 @@ class OVDExplorer(ActionShiftExplorer):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if "generator" in state:
             self.generator.set_state(state["generator"])
+
+
+register_explorer("ovd", lambda settings, ctx: OVDExplorer(settings, generator=ctx.generator),
+                  config_key="ovd", config_cls=OVDConfig,
+                  description="OVD-Explorer (Algorithm 1, Eqs. 10-17)")

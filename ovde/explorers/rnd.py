@@ -20,6 +20,7 @@ from torch import Tensor
 from ovde.config import RNDConfig
 from ovde.explorers.base import CriticFn, ExploreOutput, check_policy_inputs
 from ovde.nets import EnsembleMLP
+from ovde.registry import register_explorer
 
 OBS_CLIP = 5.0
 
@@ -113,3 +114,9 @@ class RNDExplorer:
         self.opt.load_state_dict(state["opt"])
         self.obs_stats.load_state_dict(state["obs_stats"])
         self.reward_stats.load_state_dict(state["reward_stats"])
+
+
+register_explorer("rnd", lambda settings, ctx: RNDExplorer(settings, ctx.obs_dim, ctx.generator,
+                                                          ctx.device),
+                  config_key="rnd", config_cls=RNDConfig,
+                  description="random network distillation bonus (DSAC+RND)")

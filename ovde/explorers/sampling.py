@@ -5,6 +5,7 @@ from __future__ import annotations
 from torch import Tensor
 
 from ovde.explorers.base import ActionShiftExplorer, CriticFn, ExploreOutput, check_policy_inputs
+from ovde.registry import register_explorer
 
 
 def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: CriticFn | None = None,
@@ -21,3 +22,7 @@ class SamplingExplorer(ActionShiftExplorer):
     def behaviour_mean(self, obs: Tensor, pre_tanh_mean: Tensor, std: Tensor,
                        critic: CriticFn) -> ExploreOutput:
         return behaviour_mean(obs, pre_tanh_mean, std, critic)
+
+
+register_explorer("sampling", lambda settings, ctx: SamplingExplorer(),
+                  description="a ~ pi_T (SAC, DSAC)")

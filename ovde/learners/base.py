@@ -19,9 +19,10 @@ from ovde.config import Config
 from ovde.nets import ExplorerCritic, QuantileCritics, TanhGaussianActor, tanh_gaussian_sample
 from ovde.replay import Batch
 
-#: Step fused Adam through ``_fast_adam_step`` (issue 5); False: ``torch.optim.Adam.step``.
+#: Step fused Adam through ``_fast_adam_step`` (docs/benchmarks.md); False:
+#: ``torch.optim.Adam.step``.
 FAST_ADAM = True
-#: One backward and one fused Adam call for the actor and temperature steps (issue 5).
+#: One backward and one fused Adam call for the actor and temperature steps.
 MERGE_ACTOR_TEMPERATURE = True
 
 
@@ -162,7 +163,7 @@ class ActorCriticLearner:
         self.log_entropy_coef = torch.tensor(float(init), device=self.device).log()
         if self.auto_entropy:
             self.log_entropy_coef.requires_grad_(True)
-            self.entropy_opt = make_adam([self.log_entropy_coef], config.lr)
+            self.entropy_opt = make_adam([self.log_entropy_coef], config.lr)  # type: ignore[list-item]
         self.fixed_entropy_coef = None if self.auto_entropy else float(config.entropy_coef)
         self.target_entropy = (-float(act_dim) if config.target_entropy == "auto"
                                else float(config.target_entropy))
@@ -248,7 +249,8 @@ class ActorCriticLearner:
 
         # Polyak averaging of target critics and (DSAC) target policy, Algorithm 2 l. 18-19.
         with torch.no_grad():
-            torch._foreach_lerp_(self._target, self._online, self.config.tau)
+            torch._foreach_lerp_(self._target, self._online,  # type: ignore[arg-type]
+                                 self.config.tau)
         return metrics
 
     # checkpoints -----------------------------------------------------------------------

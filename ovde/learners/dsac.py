@@ -8,6 +8,7 @@ from torch import Tensor
 from ovde import losses
 from ovde.config import Config
 from ovde.learners.base import ActorCriticLearner
+from ovde.registry import register_learner
 
 
 class DSAC(ActorCriticLearner):
@@ -31,5 +32,11 @@ class DSAC(ActorCriticLearner):
     def critic_loss(self, quantiles: Tensor, target: Tensor) -> Tensor:
         assert self.taus is not None
         # The fused loss: same value and gradient as losses.quantile_huber_loss up to float
-        # rounding, in a few elementwise passes (issue 5; pinned by tests/test_fast_path.py).
+        # rounding, in a few elementwise passes (docs/benchmarks.md; pinned by
+        # tests/test_fast_path.py).
         return losses.fused_quantile_huber_loss(quantiles, target, self.taus, self.config.kappa)
+
+
+register_learner("dsac",
+                 lambda config, ctx: DSAC(config, ctx.obs_dim, ctx.act_dim, ctx.generator),
+                 description=((DSAC.__doc__ or "").splitlines() or [""])[0])

@@ -7,6 +7,7 @@ from torch import Tensor
 from ovde import losses
 from ovde.config import Config
 from ovde.learners.base import ActorCriticLearner
+from ovde.registry import register_learner
 
 
 class SAC(ActorCriticLearner):
@@ -25,3 +26,7 @@ class SAC(ActorCriticLearner):
 
     def critic_loss(self, quantiles: Tensor, target: Tensor) -> Tensor:
         return losses.mse_critic_loss(quantiles, target)
+
+
+register_learner("sac", lambda config, ctx: SAC(config, ctx.obs_dim, ctx.act_dim, ctx.generator),
+                 description=((SAC.__doc__ or "").splitlines() or [""])[0])

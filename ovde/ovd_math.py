@@ -1,9 +1,9 @@
-"""Pure math of OVD-Explorer (Eqs. 9-17, 22-23) and of OAC's shift (DOAC, Appendix D.2).
+"""Pure math of OVD-Explorer (Eqs. 9-17, 22-23); OAC's shift is in ``ovde.oac_math``.
 
 Every function takes tensors and returns tensors: no state, no modules, no optimiser, no global
 randomness. Shapes use B (states), E (critics), N (quantiles per critic), K (z-bar samples per
-state) and A (action dimensions). The explorers in ``ovde/explorers/ovd.py`` and
-``ovde/explorers/oac.py`` only wire these functions to a critic and take one gradient.
+state) and A (action dimensions). The explorer in ``ovde/explorers/ovd.py`` only wires these
+functions to a critic and takes one gradient.
 
 Conventions fixed here (docs/explorers.md gives the reasons):
 
@@ -29,11 +29,6 @@ from torch import Tensor
 
 _SQRT2 = math.sqrt(2.0)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
-
-OAC_NORM_EPS = 1e-5
-"""Added to ||g||_Sigma before dividing by it in OAC's shift (OAC's code writes ``10e-6``,
-i.e. 1e-5); with g = 0 the shift is 0 instead of NaN."""
-
 
 # -- Eqs. 11-12: moments of the ensemble of quantile critics -----------------------------------
 class Moments(NamedTuple):
@@ -271,7 +266,7 @@ def ovd_terms(quantiles: Tensor, noise: Tensor | None, *, beta: float, c: float,
     elif z_pi == "quantile":
         atoms = quantile_zpi_atoms(quantiles, pessimistic)
         spacing = math.sqrt(var_eps)
-        phi, pdf = quantile_cdf_pdf(z_bar, atoms, spacing)
+        phi, pdf = quantile_cdf_pdf(z_bar, atoms, spacing)  # type: ignore[assignment]
     else:
         raise ValueError(f"z_pi={z_pi!r}: must be 'gaussian' or 'quantile'")
     return OVDTerms(mom.mu, mom.sigma_epistemic, mom.sigma_aleatoric, z_bar, phi, pdf,
@@ -326,7 +321,7 @@ def z_bar_cotangent(quantiles: Tensor, terms: OVDTerms, noise: Tensor | None, be
 
     The same numbers as autograd through ``ovd_terms`` up to float rounding
     (tests/test_ovd_math.py); the explorer uses it to back-propagate once through the critic
-    with this cotangent instead of through the whole graph of Eqs. 10-15 (issue 5).
+    with this cotangent instead of through the whole graph of Eqs. 10-15.
 
     Args:
         quantiles: [B, E, N]. terms: ``ovd_terms`` of these quantiles. noise: [B, K] or None.
@@ -344,47 +339,3 @@ def z_bar_cotangent(quantiles: Tensor, terms: OVDTerms, noise: Tensor | None, be
         b = (weights * noise).mean(dim=-1) / (e * n * terms.sigma_aleatoric)  # [B]
         cot = cot.add_((zbar - terms.mu[:, None, None]).mul_(b[:, None, None]))
     return cot
-
-
-# -- OAC / DOAC ---------------------------------------------------------------------------------
-def _safe_sqrt(x: Tensor) -> Tensor:
-    """sqrt(x) for x >= 0 with gradient 0 (not inf or NaN) at x = 0."""
-    positive = x > 0
-    return torch.where(positive, torch.sqrt(torch.where(positive, x, torch.ones_like(x))),
-                       torch.zeros_like(x))
-
-
-def oac_upper_bound(quantiles: Tensor, beta_ub: float) -> tuple[Tensor, Tensor]:
-    """OAC's Q_UB on quantile critics (DOAC): Q_k = mean_i Z_ik; Q_UB = mean_k Q_k + beta_UB *
-    std_k Q_k with the population std (|Q_1 - Q_2| / 2 for E = 2, exactly as OAC's code, also
-    in its gradient, which is 0 where the critics agree).
-
-    Args:
-        quantiles: [B, E, N].
-
-    Returns:
-        (q_ub [B], sigma_q [B]) with sigma_q the std over the critics' expected values.
-    """
-    q = quantiles.mean(dim=-1)  # [B, E]
-    sigma_q = _safe_sqrt(q.var(dim=-1, correction=0))
-    return q.mean(dim=-1) + beta_ub * sigma_q, sigma_q
-
-
-def oac_shift(grad: Tensor, std: Tensor, delta: float, eps: float = OAC_NORM_EPS) -> Tensor:
-    """OAC's mean shift: sqrt(2 delta) * Sigma g / (||g||_Sigma + eps), Sigma = diag(std^2),
-    ||g||_Sigma = sqrt(g^T Sigma g) (Ciosek et al. 2019; OAC's code adds eps to the norm).
-
-    The shift is the maximiser of g^T shift subject to shift^T Sigma^-1 shift <= 2 delta, so
-    its Sigma^-1 norm is sqrt(2 delta) (times ||g||_Sigma / (||g||_Sigma + eps)).
-
-    Args:
-        grad: [B, A] dQ_UB/du. std: [B, A] the policy's std. delta: >= 0.
-
-    Returns:
-        [B, A] the shift of the pre-tanh mean.
-    """
-    if grad.shape != std.shape:
-        raise ValueError(f"grad and std must match; got {tuple(grad.shape)}, {tuple(std.shape)}")
-    sigma = std * std
-    norm = torch.sqrt((grad * grad * sigma).sum(dim=-1, keepdim=True)) + eps
-    return math.sqrt(2.0 * delta) * sigma * grad / norm

@@ -1,0 +1,33 @@
+"""The exceptions a run raises besides ``ovde.config.ConfigError`` (docs/runs.md)."""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing, truncated, corrupted or not an ovde checkpoint."""
+
+
+class RunError(RuntimeError):
+    """A run directory cannot be used as asked (exists, belongs to another config, ...)."""
+
+
+class RunFinished(RuntimeError):
+    """``--resume`` of a run that already reached its total steps: nothing to do."""
+
+
+class NonFiniteError(RuntimeError):
+    """A loss, diagnostic or parameter went NaN or infinite; the message says which and when."""
+
+
+class RunInterrupted(RuntimeError):
+    """SIGINT or SIGTERM stopped the run after a checkpoint was written."""
+
+    def __init__(self, signum: int, env_steps: int, run_dir: Path | None) -> None:
+        self.signum, self.env_steps, self.run_dir = signum, env_steps, run_dir
+        name = signal.Signals(signum).name
+        where = (f"; checkpoint written, continue with: ovde train --resume {run_dir}"
+                 if run_dir is not None else "")
+        super().__init__(f"interrupted by {name} at env step {env_steps}{where}")

@@ -1,0 +1,346 @@
+"""The extension points of docs/architecture.md: registries, callbacks, open metrics, imports."""
+
+from __future__ import annotations
+
+import ast
+import csv
+import dataclasses
+import subprocess
+import sys
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import ovde
+from ovde import Config, ConfigError, registry
+from ovde.callbacks import Callback
+from ovde.cli import main
+from ovde.config import _coerce, _hints, nested_sections
+from ovde.explorers.base import ActionShiftExplorer, ExploreOutput
+
+PKG = Path(ovde.__file__).parent
+TINY = dict(env_id="ovde/GridChaos-v0", total_steps=300, steps_per_epoch=100,
+            learning_starts=100, buffer_size=300, batch_size=16, hidden_sizes=(16, 16),
+            n_quantiles=4, eval_episodes=1, torch_threads=1)
+
+
+# -- imports -----------------------------------------------------------------------------------
+def test_import_ovde_registers_envs_without_torch():
+    code = ("import sys, ovde, gymnasium as gym; assert 'torch' not in sys.modules, "
+            "'torch imported'; assert 'ovde/GridChaos-v0' in gym.registry; "
+            "import ovde.cli, ovde.commands.train; assert 'torch' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _module_imports(path: Path, name: str, root: Path) -> set[str]:
+    """The package modules ``name`` imports at module level (not in functions or
+    TYPE_CHECKING blocks); ``root`` is the folder that holds the package."""
+    tree = ast.parse(path.read_text())
+    out: set[str] = set()
+    top = name.split(".")[0]
+    is_pkg = path.name == "__init__.py"
+
+    def is_module(dotted: str) -> bool:
+        p = root / dotted.replace(".", "/")
+        return p.with_suffix(".py").exists() or p.is_dir()
+
+    def visit(nodes: list[ast.stmt]) -> None:
+        for node in nodes:
+            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+                continue
+            if isinstance(node, (ast.If, ast.Try)):
+                visit(node.body)
+                visit(node.orelse)
+                for h in getattr(node, "handlers", []):
+                    visit(h.body)
+            elif isinstance(node, ast.Import):
+                out.update(a.name for a in node.names if a.name.split(".")[0] == top)
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = name.split(".")
+                    parts = parts[: len(parts) - node.level + is_pkg]
+                    base = ".".join(parts + ([base] if base else []))
+                if base.split(".")[0] != top:
+                    continue
+                for a in node.names:
+                    sub = f"{base}.{a.name}"
+                    out.add(sub if is_module(sub) else base)
+
+    visit(tree.body)
+    return out
+
+
+def find_import_cycle(pkg: Path) -> list[str] | None:
+    """A cycle of module-level imports inside the package folder ``pkg``, or None."""
+    graph = {}
+    for path in pkg.rglob("*.py"):
+        rel = path.relative_to(pkg.parent).with_suffix("")
+        name = ".".join(rel.parts[:-1] if rel.name == "__init__" else rel.parts)
+        graph[name] = _module_imports(path, name, pkg.parent) - {name}
+    state: dict[str, int] = {}
+
+    def walk(node: str, stack: list[str]) -> list[str] | None:
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state and (found := walk(nxt, [*stack, nxt])):
+                return found
+        state[node] = 2
+        return None
+
+    for n in sorted(graph):
+        if n not in state and (found := walk(n, [n])):
+            return found
+    return None
+
+
+def test_no_import_cycle_in_the_package():
+    assert find_import_cycle(PKG) is None, " -> ".join(find_import_cycle(PKG) or [])
+
+
+def test_the_cycle_finder_finds_a_cycle(tmp_path):
+    # A check that cannot fail is no check: two modules that import each other are caught.
+    pkg = tmp_path / "ovde"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from ovde.b import x\n")
+    (pkg / "b.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                              "    from ovde import c\nx = 1\n")
+    (pkg / "c.py").write_text("")
+    assert find_import_cycle(pkg) is None  # TYPE_CHECKING imports do not count
+    (pkg / "b.py").write_text("from ovde import a\nx = 1\n")
+    assert find_import_cycle(pkg) == ["ovde.a", "ovde.b", "ovde.a"]
+
+
+def test_ovde_train_is_the_function_and_old_module_names_are_gone():
+    assert callable(ovde.train) and ovde.train.__module__ == "ovde.runs"
+    for gone in ("train", "ovd"):  # the loop module and the math module's old name
+        assert not (PKG / f"{gone}.py").exists()
+    assert (PKG / "ovd_math.py").exists() and (PKG / "oac_math.py").exists()
+
+
+def test_comments_cite_no_issue_numbers_or_outside_files():
+    for path in PKG.rglob("*.py"):
+        text = path.read_text()
+        for bad in ("DESIGN.md", "issue 5", "issue #", "shared/"):
+            assert bad not in text, f"{path.relative_to(PKG.parent)} mentions {bad!r}"
+
+
+# -- registries --------------------------------------------------------------------------------
+def test_unknown_names_are_one_line_errors_listing_the_known_ones(capsys):
+    with pytest.raises(ValueError, match=r"unknown explorer 'nope'; choose one of oac, ovd, "
+                                         r"rnd, sampling"):
+        registry.get_component("explorer", "nope")
+    with pytest.raises(ValueError, match=r"unknown learner 'nope'; choose one of dsac, sac"):
+        registry.get_component("learner", "nope")
+    with pytest.raises(ConfigError, match=r"algo='nope': unknown algorithm; choose one of "
+                                          r"doac, dsac"):
+        Config(algo="nope").validate()
+    registry.register_algorithm("test_bad_explorer", "dsac", "no_such_explorer")
+    try:
+        with pytest.raises(ConfigError, match=r"unknown explorer 'no_such_explorer'; choose "
+                                              r"one of oac, ovd, rnd, sampling"):
+            ovde.train(Config(algo="test_bad_explorer", **TINY))
+        assert main(["train", "--algo", "test_bad_explorer", "--total-steps", "10"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "unknown explorer 'no_such_explorer'" in err[0]
+    finally:
+        registry.unregister("algorithm", "test_bad_explorer")
+
+
+@dataclass(frozen=True)
+class ConstantShiftConfig:
+    """A test explorer's settings."""
+
+    shift: float = 0.0
+    """Added to every component of the pre-tanh mean."""
+
+    def validate(self) -> None:
+        if abs(self.shift) > 5:
+            raise ConfigError(f"extensions.constant_shift.shift={self.shift!r}: must be "
+                              "within [-5, 5]")
+
+
+class ConstantShiftExplorer(ActionShiftExplorer):
+    """mu_E = mu_T + shift: the smallest explorer that uses its settings."""
+
+    name = "constant_shift"
+
+    def __init__(self, config: ConstantShiftConfig) -> None:
+        self.config = config
+        self.calls = 0
+
+    def behaviour_mean(self, obs, pre_tanh_mean, std, critic):
+        self.calls += 1
+        shift = torch.full_like(pre_tanh_mean, self.config.shift)
+        return ExploreOutput(pre_tanh_mean + shift, {"shift_norm": shift.norm(dim=-1)})
+
+
+@pytest.fixture()
+def constant_shift():
+    registry.register_explorer("constant_shift", lambda s, ctx: ConstantShiftExplorer(s),
+                               config_key="constant_shift", config_cls=ConstantShiftConfig)
+    registry.register_algorithm("dsac_shift", "dsac", "constant_shift")
+    yield
+    registry.unregister("algorithm", "dsac_shift")
+    registry.unregister("explorer", "constant_shift")
+
+
+def test_a_registered_explorer_trains_end_to_end(constant_shift, tmp_path):
+    cfg = Config(algo="dsac_shift", extensions={"constant_shift": {"shift": 0.25}}, **TINY)
+    res = ovde.train(cfg, tmp_path / "run")
+    # Every non-warm-up step shifts both action components by 0.25: ||shift|| = 0.25 sqrt(2).
+    assert [r["shift_norm"] for r in res.metrics[1:]] == pytest.approx([0.25 * 2 ** 0.5] * 2)
+    assert np.isnan(res.metrics[0]["shift_norm"])  # epoch 1 is all warm-up
+    assert "shift: 0.25" in (tmp_path / "run" / "config.yaml").read_text()
+    with pytest.raises(ConfigError, match=r"extensions.constant_shift.shift=9.0: must be"):
+        ovde.train(Config(algo="dsac_shift", extensions={"constant_shift": {"shift": 9}},
+                          **TINY))
+    with pytest.raises(ConfigError, match=r"unknown setting .extensions.constant_shift.scale."):
+        ovde.train(Config(algo="dsac_shift", extensions={"constant_shift": {"scale": 1}},
+                          **TINY))
+
+
+def test_registering_a_name_twice_differently_is_an_error(constant_shift):
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register_explorer("constant_shift", lambda s, ctx: None)
+    with pytest.raises(ValueError, match="already registered"):
+        registry.register_algorithm("dsac", "sac", "sampling")
+
+
+def test_docs_config_lists_every_algorithm_and_component():
+    text = (PKG.parent / "docs" / "config.md").read_text()
+    for name in ovde.ALGORITHMS:
+        assert f"| `{name}` |" in text
+    readme = (PKG.parent / "README.md").read_text()
+    for name in ovde.ALGORITHMS:
+        assert f"`{name}`" in readme, name
+
+
+# -- callbacks and open metrics ----------------------------------------------------------------
+class Recorder(Callback):
+    def __init__(self) -> None:
+        self.events: list[str] = []
+
+    def on_run_start(self, trainer, run_dir):
+        self.events.append("run_start")
+
+    def on_step(self, trainer, step):
+        self.events.append("step")
+        trainer.record("my_metric", float(trainer.env_steps))
+
+    def on_evaluation(self, trainer, evaluation):
+        self.events.append(f"evaluation({len(evaluation.returns)})")
+
+    def on_epoch_end(self, trainer, row):
+        self.events.append(f"epoch_end({int(row['epoch'])})")
+
+    def on_run_end(self, trainer):
+        self.events.append("run_end")
+
+    def close(self):
+        self.events.append("close")
+
+
+def test_a_callback_sees_every_event_in_order_and_its_metric_is_a_column(tmp_path):
+    rec = Recorder()
+    ovde.train(Config(algo="dsac", **TINY), tmp_path / "run", callbacks=[rec])
+    expected = ["run_start"]
+    for epoch in (1, 2, 3):
+        expected += ["step"] * 100 + ["evaluation(1)", f"epoch_end({epoch})"]
+    assert rec.events == [*expected, "run_end", "close"]
+    with (tmp_path / "run" / "metrics.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    cols = list(rows[0])
+    assert cols[:len(ovde.trainer.METRIC_COLUMNS)] == list(ovde.trainer.METRIC_COLUMNS)
+    # Extra columns follow in sorted order: the learner's two, then the callback's.
+    assert cols[len(ovde.trainer.METRIC_COLUMNS):] == ["entropy_coef_loss", "my_metric",
+                                                       "q_mean"]
+    # my_metric is the mean of env_steps after each step: (1 + ... + 100) / 100 = 50.5 in
+    # epoch 1, 150.5 in epoch 2, 250.5 in epoch 3.
+    assert [float(r["my_metric"]) for r in rows] == [50.5, 150.5, 250.5]
+    assert float(rows[0]["q_mean"]) != float(rows[0]["q_mean"])  # nan: no update in warm-up
+    assert np.isfinite(float(rows[1]["q_mean"]))
+
+
+def test_callbacks_must_be_callbacks():
+    with pytest.raises(TypeError, match="ovde.callbacks.Callback"):
+        ovde.train(Config(algo="dsac", **TINY), callbacks=[lambda *a: None])
+
+
+def test_state_visits_work_for_any_env_through_the_wrapper(tmp_path):
+    from ovde.envs.wrappers import PositionObservation
+
+    def make(**kw):
+        return PositionObservation(gym.make("Pendulum-v1", **kw), dims=(0, 1),
+                                   bounds=((-1.0, 1.0), (-1.0, 1.0)))
+
+    gym.register("test/PendulumPosition-v0", entry_point=make, max_episode_steps=200)
+    try:
+        ovde.train(Config(algo="sac", **{**TINY, "env_id": "test/PendulumPosition-v0"}),
+                   tmp_path / "run")
+        counts = np.load(tmp_path / "run" / "state_visits.npy")
+        assert counts.shape == (50, 50) and counts.sum() == 300
+        # (cos th, sin th) lies on the unit circle: no visit near the centre.
+        assert counts[20:30, 20:30].sum() == 0
+    finally:
+        del gym.registry["test/PendulumPosition-v0"]
+    with pytest.raises(ValueError, match="dims must be two indices"):
+        PositionObservation(gym.make("Pendulum-v1"), dims=(0, 7))
+
+
+# -- config coercion ---------------------------------------------------------------------------
+def test_coercion_handles_every_field_annotation():
+    classes = [Config, *nested_sections().values()]
+    for cls in classes:
+        for f in dataclasses.fields(cls):
+            typ = _hints(cls)[f.name]
+            if dataclasses.is_dataclass(typ):
+                continue
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            if isinstance(default, tuple):
+                default = list(default)
+            # The field's own default always passes (coercion knows every annotation).
+            _coerce(f"{cls.__name__}.{f.name}", typ, default)
+
+
+def test_coercion_by_real_types():
+    assert _coerce("x", float | None, None) is None
+    with pytest.raises(ConfigError, match=r"x='abc': expected float or null"):
+        _coerce("x", float | None, "abc")
+    assert _coerce("x", float | str, 2) == 2.0 and _coerce("x", float | str, "auto") == "auto"
+    with pytest.raises(ConfigError, match="expected float or str"):
+        _coerce("x", float | str, True)
+    assert _coerce("x", tuple[int, ...], 64) == (64,)
+    with pytest.raises(ConfigError, match="expected a list of int"):
+        _coerce("x", tuple[int, ...], [64, "a"])
+    with pytest.raises(ConfigError, match="must be 'gaussian' or 'quantile'"):
+        _coerce("ovd.z_pi", typing.Literal["gaussian", "quantile"], "gauss")
+    with pytest.raises(ConfigError, match="must be finite"):
+        _coerce("x", float, float("inf"))
+    with pytest.raises(TypeError, match="unsupported annotation"):
+        _coerce("x", set[int], {1})
+
+
+def test_the_extending_guide_runs_as_written():
+    # docs/extending.md's code blocks, executed as they stand: the explorer, its registration,
+    # and the training call.
+    text = (PKG.parent / "docs" / "extending.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
+    assert len(blocks) == 2
+    ns: dict = {}
+    try:
+        exec(compile(blocks[0], "extending.md", "exec"), ns)
+        assert "dsac_shift" in ovde.ALGORITHMS
+        exec(compile(blocks[1].replace("print(", "shown = ("), "extending.md", "exec"), ns)
+        assert ns["shown"] == pytest.approx(0.25 * 2 ** 0.5)
+    finally:
+        registry.unregister("algorithm", "dsac_shift")
+        registry.unregister("explorer", "constant_shift")
