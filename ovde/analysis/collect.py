@@ -1,0 +1,345 @@
+"""Find the run directories below a sweep directory, read their files and group them.
+
+A run directory is a folder holding ``config.yaml`` and ``metrics.csv`` (and, once finished,
+``summary.json``; docs/runs.md). A sweep directory is any folder with run directories below
+it, at any depth; nothing else in it (an index, logs, figures) is read.
+
+Grouping (docs/tables.md): runs are grouped by *setting* and by *algorithm*. The config keys
+that differ across the runs are found by comparing the flattened configs
+(``env_kwargs.noise``, ``ovd.explore_step``, ...), leaving out the seed, the algorithm name,
+the OVD settings that an algorithm defines (``ovd.z_pi``, ``ovd.pessimistic``: they follow
+from ``algo``) and the keys that change how a run is executed but not what it computes
+(``IGNORED_KEYS``). Of the keys that differ, ``env_id``, every ``env_kwargs.*`` key and every
+numeric key (a grid parameter such as ``ovd.explore_step``) define the setting; the others
+(strings and booleans such as ``ovd.ovd_gradient``) label a variant of the algorithm, e.g.
+``ovde_g [ovd_gradient=pdf]``. ``env_id`` and the ``env_kwargs.*`` keys are part of every
+setting's label even where all runs share them (``ovde/GridChaos-v0 noise=A``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ovde.config import ConfigError
+
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "epoch", "env_steps", "wall_s", "eval_return_mean", "reached_goal",
+)
+"""The metrics.csv columns the tables and figures read; other columns are ignored."""
+
+IGNORED_KEYS: frozenset[str] = frozenset({
+    "seed", "algo", "device", "torch_threads", "deterministic", "checkpoint_every",
+    "ovd.compile",
+})
+"""Config keys that never define a setting or a variant: the seed (runs of one group differ
+in it), the algorithm (its own column) and how a run is executed (device, threads,
+determinism, checkpoint cadence, compiling the explorer step)."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run directory's contents: its flattened config, its metrics and its summary."""
+
+    path: Path
+    config: dict[str, Any]
+    """The config flattened to dotted keys (``ovd.explore_step``, ``env_kwargs.noise``);
+    lists are tuples so that values can be compared and hashed."""
+    metrics: dict[str, np.ndarray]
+    """The ``REQUIRED_COLUMNS`` of metrics.csv, each a float array [epochs]."""
+    summary: dict[str, Any] | None
+
+    @property
+    def algo(self) -> str:
+        return str(self.config["algo"])
+
+    @property
+    def seed(self) -> Any:
+        return self.config.get("seed")
+
+    @property
+    def epochs(self) -> int:
+        return int(self.metrics["epoch"].shape[0])
+
+    def wall_and_steps(self) -> tuple[float, float]:
+        """Wall seconds and env steps: summary.json's when it has them, else the last
+        metrics row's."""
+        s = self.summary or {}
+        wall, steps = s.get("wall_s"), s.get("env_steps")
+        if not isinstance(wall, int | float) or not math.isfinite(wall):
+            wall = float(self.metrics["wall_s"][-1])
+        if not isinstance(steps, int | float) or steps <= 0:
+            steps = float(self.metrics["env_steps"][-1])
+        return float(wall), float(steps)
+
+
+@dataclass(frozen=True)
+class Study:
+    """The runs of a sweep and the keys that tell their settings and variants apart."""
+
+    runs: tuple[Run, ...]
+    setting_keys: tuple[str, ...]
+    """Keys that define a setting: ``env_id``, the ``env_kwargs.*`` keys, then the numeric
+    keys that differ across the runs, sorted."""
+    variant_keys: tuple[str, ...]
+    """Keys that label a variant of an algorithm (strings, booleans), sorted."""
+    skipped: tuple[Path, ...] = field(default=())
+    """Run directories without a finished epoch (metrics.csv has only its header)."""
+
+    def setting_of(self, run: Run, exclude: Iterable[str] = ()) -> tuple[tuple[str, Any], ...]:
+        ex = set(exclude)
+        return tuple((k, run.config.get(k)) for k in self.setting_keys if k not in ex)
+
+    def algorithm_of(self, run: Run, exclude: Iterable[str] = ()) -> str:
+        ex = set(exclude)
+        extra = [f"{short_key(k)}={format_value(run.config.get(k))}"
+                 for k in self.variant_keys if k not in ex]
+        return run.algo + (f" [{', '.join(extra)}]" if extra else "")
+
+    def groups(self, exclude: Iterable[str] = ()
+               ) -> dict[tuple[tuple[str, Any], ...], dict[str, list[Run]]]:
+        """``{setting: {algorithm label: [runs, ordered by seed]}}``, settings and algorithms
+        in a fixed order (settings sorted by their values, algorithms in the registry's
+        order, then by label). ``exclude`` leaves keys out of both (e.g. the x axis of a
+        sensitivity plot)."""
+        ex = tuple(exclude)
+        out: dict[tuple[tuple[str, Any], ...], dict[str, list[Run]]] = {}
+        for run in self.runs:
+            out.setdefault(self.setting_of(run, ex), {}).setdefault(
+                self.algorithm_of(run, ex), []).append(run)
+        ordered: dict[tuple[tuple[str, Any], ...], dict[str, list[Run]]] = {}
+        for setting in sorted(out, key=_sort_key):
+            algos = out[setting]
+            ordered[setting] = {
+                a: sorted(algos[a], key=lambda r: _sort_key(r.seed))
+                for a in sorted(algos, key=lambda a: (_algo_rank(a.split(" ")[0]), a))}
+        return ordered
+
+
+def short_key(key: str) -> str:
+    """``env_kwargs.noise`` -> ``noise``; ``ovd.explore_step`` -> ``explore_step``."""
+    return key.rsplit(".", 1)[-1]
+
+
+def format_value(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, tuple):
+        return "[" + ",".join(format_value(x) for x in v) + "]"
+    return str(v)
+
+
+def setting_label(setting: Sequence[tuple[str, Any]]) -> str:
+    """``ovde/GridChaos-v0 noise=A explore_step=0.1`` (the env id, then key=value; a key
+    that the run's config lacks, such as another env's ``env_kwargs.noise``, is left out)."""
+    parts = [str(v) if k == "env_id" else f"{short_key(k)}={format_value(v)}"
+             for k, v in setting if v is not None]
+    return " ".join(parts) if parts else "all runs"
+
+
+def _algo_rank(name: str) -> int:
+    from ovde.registry import ALGORITHMS
+
+    names = list(ALGORITHMS)
+    return names.index(name) if name in names else len(names)
+
+
+def _sort_key(obj: Any) -> Any:
+    """Sort mixed values (None, numbers, strings, tuples of pairs) without TypeError."""
+    if isinstance(obj, tuple):
+        return tuple(_sort_key(x) for x in obj)
+    if obj is None:
+        return (0, 0, "")
+    if isinstance(obj, bool):
+        return (1, int(obj), "")
+    if isinstance(obj, int | float):
+        return (1, float(obj), "")
+    return (2, 0, str(obj))
+
+
+# -- reading ----------------------------------------------------------------------------
+def find_run_dirs(root: str | Path) -> list[Path]:
+    """Every run directory at or below ``root``, in sorted path order. Run directories are
+    not searched further (their ``checkpoints/`` holds no runs)."""
+    root = Path(root)
+    if not root.exists():
+        raise ConfigError(f"sweep directory {root}: does not exist")
+    if not root.is_dir():
+        raise ConfigError(f"sweep directory {root}: not a directory")
+    found: list[Path] = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        if "config.yaml" in filenames and "metrics.csv" in filenames:
+            found.append(Path(dirpath))
+            dirnames[:] = []
+        else:
+            dirnames.sort()
+    if not found:
+        raise ConfigError(f"sweep directory {root}: no run directories below it (a run "
+                          "directory holds config.yaml and metrics.csv)")
+    return sorted(found)
+
+
+def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"ovd": {"beta": 1}}`` -> ``{"ovd.beta": 1}``; lists become tuples."""
+    out: dict[str, Any] = {}
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        elif isinstance(v, list):
+            out[key] = tuple(tuple(x) if isinstance(x, list) else x for x in v)
+        else:
+            out[key] = v
+    return out
+
+
+def read_config(path: Path) -> dict[str, Any]:
+    """A run's config.yaml, flattened; ConfigError naming the file if it is not a mapping
+    with ``algo`` and ``env_id``."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else "parse error"
+        raise ConfigError(f"{path}: not valid YAML ({first})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of settings, got {type(data).__name__}")
+    for key in ("algo", "env_id"):
+        if key not in data:
+            raise ConfigError(f"{path}: no {key!r} setting")
+    return flatten(data)
+
+
+def read_metrics(path: Path) -> dict[str, np.ndarray]:
+    """The ``REQUIRED_COLUMNS`` of a metrics.csv as float arrays [epochs].
+
+    ConfigError naming the file and line if a required column is missing, a row has the
+    wrong number of fields, a value is not a number, or the epochs are not 1, 2, 3, ...
+    """
+    try:
+        with path.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+    except OSError as exc:
+        raise ConfigError(f"{path}: {exc.strerror}") from None
+    except (csv.Error, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: not a CSV file ({exc})") from None
+    if not rows:
+        raise ConfigError(f"{path}: empty (no header row)")
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        raise ConfigError(f"{path}: missing column(s) {', '.join(missing)} (docs/runs.md "
+                          "lists the columns)")
+    idx = {c: header.index(c) for c in REQUIRED_COLUMNS}
+    cols: dict[str, list[float]] = {c: [] for c in REQUIRED_COLUMNS}
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        if len(row) != len(header):
+            raise ConfigError(f"{path} line {lineno}: {len(row)} fields, the header has "
+                              f"{len(header)}")
+        for c, i in idx.items():
+            try:
+                cols[c].append(float(row[i]))
+            except ValueError:
+                raise ConfigError(f"{path} line {lineno}: {c}={row[i]!r} is not a number"
+                                  ) from None
+    out = {c: np.asarray(v, dtype=np.float64) for c, v in cols.items()}
+    expected = np.arange(1, out["epoch"].shape[0] + 1, dtype=np.float64)
+    if not np.array_equal(out["epoch"], expected):
+        bad = int(np.flatnonzero(out["epoch"] != expected)[0])
+        raise ConfigError(f"{path} line {bad + 2}: epoch={out['epoch'][bad]:g}, expected "
+                          f"{bad + 1} (one row per epoch, 1, 2, 3, ...)")
+    return out
+
+
+def read_summary(path: Path) -> dict[str, Any] | None:
+    if not path.exists():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a JSON object")
+    return data
+
+
+def read_run(path: str | Path) -> Run:
+    p = Path(path)
+    return Run(p, read_config(p / "config.yaml"), read_metrics(p / "metrics.csv"),
+               read_summary(p / "summary.json"))
+
+
+def load_study(root: str | Path) -> Study:
+    """Read every run directory below ``root`` and find the setting and variant keys.
+
+    Runs without a finished epoch are left out (``Study.skipped``); ConfigError if no run has
+    one, or if two runs share setting, algorithm and seed (a sweep holds each run once).
+    """
+    runs, skipped = [], []
+    for d in find_run_dirs(root):
+        run = read_run(d)
+        (runs if run.epochs > 0 else skipped).append(run)
+    if not runs:
+        raise ConfigError(f"sweep directory {root}: none of its {len(skipped)} run "
+                          "directories has a finished epoch yet")
+    study = describe(runs, skipped=[r.path for r in skipped])
+    seen: dict[tuple[Any, ...], Path] = {}
+    for run in study.runs:
+        ident = (study.setting_of(run), study.algorithm_of(run), run.seed)
+        if ident in seen:
+            raise ConfigError(f"runs {seen[ident]} and {run.path} have the same setting, "
+                              f"algorithm ({study.algorithm_of(run)}) and seed ({run.seed}); "
+                              "a sweep directory should hold each run once")
+        seen[ident] = run.path
+    return study
+
+
+def describe(runs: Sequence[Run], skipped: Sequence[Path] = ()) -> Study:
+    """The Study of ``runs``: which keys differ and whether each is a setting or a variant
+    (the rule is in the module docstring)."""
+    from ovde.registry import ALGORITHMS
+
+    defined = {f"ovd.{k}" for spec in ALGORITHMS.values() for k, _ in spec.ovd_overrides}
+    keys = sorted(set().union(*(r.config.keys() for r in runs)))
+    setting, variant = [], []
+    for k in keys:
+        if k in IGNORED_KEYS or k in defined:
+            continue
+        values = [r.config.get(k) for r in runs]
+        always = k == "env_id" or k.startswith("env_kwargs.")
+        if not always and len({_hashable(v) for v in values}) < 2:
+            continue
+        numeric = all(isinstance(v, int | float) and not isinstance(v, bool)
+                      for v in values if v is not None)
+        if always or numeric:
+            setting.append(k)
+        else:
+            variant.append(k)
+    setting.sort(key=lambda k: (k != "env_id", not k.startswith("env_kwargs."), k))
+    return Study(tuple(runs), tuple(setting), tuple(variant), tuple(skipped))
+
+
+def config_keys(study: Study) -> list[str]:
+    """Every flattened config key that any run has."""
+    return sorted(set().union(*(r.config.keys() for r in study.runs)))
+
+
+def _hashable(v: Any) -> Any:
+    try:
+        hash(v)
+    except TypeError:
+        return repr(v)
+    return v

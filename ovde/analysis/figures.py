@@ -1,0 +1,302 @@
+"""The paper's figures from run files: learning curves (Figs. 4a-b, 8, 9, 11), final return
+against a grid parameter (Figs. 4c, 10) and wall time relative to SAC (Fig. 6).
+
+Pure functions of a ``Study`` (``ovde.analysis.collect``) that write a PNG and a PDF each.
+Matplotlib is used through ``Figure`` and the Agg canvas directly (as ``ovde.plots``), never
+pyplot's global state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ovde.analysis.collect import Study, format_value, setting_label, short_key
+from ovde.analysis.tables import SPREADS, check_choice, default_metric, final_return, spread
+from ovde.config import ConfigError
+
+KINDS: tuple[str, ...] = ("curves", "sensitivity", "runtime")
+
+
+def moving_average(values: np.ndarray, k: int) -> np.ndarray:
+    """Uniform trailing moving average over ``k`` epochs: point t is the mean of epochs
+    t-k+1 .. t (of the first t at the start, so nothing is dropped and nothing is taken from
+    the future); k = 1 returns the values."""
+    if k < 1:
+        raise ConfigError(f"--smooth {k}: must be >= 1 (1: no smoothing)")
+    v = np.asarray(values, dtype=np.float64)
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    t = np.arange(1, v.size + 1)
+    lo = np.maximum(t - k, 0)
+    return (c[t] - c[lo]) / (t - lo)
+
+
+def _spread_rows(stack: np.ndarray, kind: str) -> np.ndarray:
+    """Column-wise spread across seeds (rows): the tables' std (ddof=1), half-std or sem."""
+    n = stack.shape[0]
+    if n < 2:
+        return np.full(stack.shape[1], np.nan)
+    sd = stack.std(axis=0, ddof=1)
+    return {"std": sd, "half-std": 0.5 * sd, "sem": sd / math.sqrt(n)}[kind]
+
+
+def _figure(n_panels: int, panel: tuple[float, float] = (5.0, 3.4)):  # type: ignore[no-untyped-def]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    cols = min(3, n_panels)
+    rows = math.ceil(n_panels / cols)
+    fig = Figure(figsize=(panel[0] * cols, panel[1] * rows + 0.6), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n_panels)]
+    return fig, axes
+
+
+def _save(fig: Any, out_base: Path) -> list[Path]:
+    fig.tight_layout()
+    out_base.parent.mkdir(parents=True, exist_ok=True)
+    paths = [out_base.with_suffix(".png"), out_base.with_suffix(".pdf")]
+    for p in paths:
+        fig.savefig(p)
+    return paths
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One algorithm's learning curve in one setting: mean and spread across seeds of the
+    smoothed per-seed evaluation returns, on the epochs all seeds have finished."""
+
+    algorithm: str
+    env_steps: np.ndarray
+    mean: np.ndarray
+    spread: np.ndarray
+    seeds: int
+
+
+def curves(study: Study, smooth: int = 10, spread_kind: str = "std"
+           ) -> dict[tuple[tuple[str, Any], ...], list[Curve]]:
+    """``{setting: [Curve per algorithm]}``. Each seed's ``eval_return_mean`` is smoothed
+    (``moving_average``), then cut to the shortest seed's epochs (so every point averages the
+    same seeds), and averaged across seeds; the x axis is the first seed's env steps."""
+    check_choice("--spread", spread_kind, SPREADS)
+    out = {}
+    for setting, algos in study.groups().items():
+        panel = []
+        for algo, runs in algos.items():
+            n = min(r.epochs for r in runs)
+            stack = np.stack([moving_average(r.metrics["eval_return_mean"], smooth)[:n]
+                              for r in runs])
+            panel.append(Curve(algo, runs[0].metrics["env_steps"][:n], stack.mean(axis=0),
+                               _spread_rows(stack, spread_kind), len(runs)))
+        out[setting] = panel
+    return out
+
+
+def plot_curves(study: Study, out_base: Path, smooth: int = 10,
+                spread_kind: str = "std") -> list[Path]:
+    """One panel per setting, one line per algorithm with a shaded spread; PNG and PDF."""
+    data = curves(study, smooth, spread_kind)
+    fig, axes = _figure(len(data))
+    for ax, (setting, panel) in zip(axes, data.items(), strict=True):
+        for i, c in enumerate(panel):
+            colour = f"C{i % 10}"
+            ax.plot(c.env_steps, c.mean, color=colour, lw=1.5,
+                    label=f"{c.algorithm} ({c.seeds} seed{'s' if c.seeds != 1 else ''})")
+            if np.any(np.isfinite(c.spread)):
+                ax.fill_between(c.env_steps, c.mean - c.spread, c.mean + c.spread,
+                                color=colour, alpha=0.2, lw=0)
+        ax.set_title(setting_label(setting), fontsize=10)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel("evaluation return")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    smoothing = "no smoothing" if smooth == 1 else f"moving average over {smooth} epochs"
+    fig.suptitle(f"Evaluation return: mean over seeds ± {spread_kind} ({smoothing})",
+                 fontsize=11)
+    return _save(fig, out_base)
+
+
+def sensitivity_key(study: Study, key: str | None) -> str:
+    """The grid parameter: ``key`` if the runs' configs have it, else the one key other
+    than env_id that defines the settings; ConfigError if there is none or several."""
+    from ovde.analysis.collect import config_keys
+
+    if key is not None:
+        known = config_keys(study)
+        if key not in known:
+            varying = [k for k in (*study.setting_keys, *study.variant_keys) if k != "env_id"]
+            raise ConfigError(f"--key {key!r}: not a config key of the runs (keys that differ "
+                              f"across them: {', '.join(varying) or 'none'})")
+        return key
+    candidates = [k for k in study.setting_keys
+                  if k != "env_id" and len({str(r.config.get(k)) for r in study.runs}) > 1]
+    if len(candidates) == 1:
+        return candidates[0]
+    if not candidates:
+        raise ConfigError("--kind sensitivity: no config key other than the algorithm and "
+                          "seed differs across the runs; name one with --key")
+    raise ConfigError(f"--kind sensitivity: several keys differ across the runs "
+                      f"({', '.join(candidates)}); choose one with --key")
+
+
+@dataclass(frozen=True)
+class SensitivityLine:
+    algorithm: str
+    x: tuple[Any, ...]
+    mean: np.ndarray
+    spread: np.ndarray
+    seeds: tuple[int, ...]
+
+
+def sensitivity(study: Study, key: str, metric: str | None = None, last: int = 100,
+                spread_kind: str = "std"
+                ) -> dict[tuple[tuple[str, Any], ...], list[SensitivityLine]]:
+    """``{other setting: [line per algorithm]}``: the tables' final return (mean ± spread
+    across seeds) at each value of ``key``, the values in sorted order."""
+    from ovde.analysis.collect import _sort_key
+
+    check_choice("--spread", spread_kind, SPREADS)
+    panels: dict[tuple[tuple[str, Any], ...], dict[str, dict[Any, list[float]]]] = {}
+    for setting, algos in study.groups(exclude=[key]).items():
+        for algo, runs in algos.items():
+            for r in runs:
+                m = metric or default_metric(str(r.config["env_id"]))
+                score, _ = final_return(r, m, last)
+                panels.setdefault(setting, {}).setdefault(algo, {}).setdefault(
+                    r.config.get(key), []).append(score)
+    out = {}
+    for setting, algos in panels.items():
+        lines = []
+        for algo, by_x in algos.items():
+            xs = tuple(sorted(by_x, key=_sort_key))
+            lines.append(SensitivityLine(
+                algo, xs,
+                np.array([np.nanmean(by_x[x]) if np.any(np.isfinite(by_x[x])) else np.nan
+                          for x in xs]),
+                np.array([spread(by_x[x], spread_kind) for x in xs]),
+                tuple(len(by_x[x]) for x in xs)))
+        out[setting] = lines
+    return out
+
+
+def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
+                     metric: str | None = None, last: int = 100,
+                     spread_kind: str = "std") -> list[Path]:
+    """Final return against the grid parameter, error bars = the spread; PNG and PDF."""
+    key = sensitivity_key(study, key)
+    data = sensitivity(study, key, metric, last, spread_kind)
+    fig, axes = _figure(len(data))
+    for ax, (setting, lines) in zip(axes, data.items(), strict=True):
+        all_x = [x for ln in lines for x in ln.x]
+        numeric = all(isinstance(x, int | float) and not isinstance(x, bool) for x in all_x)
+        categories = sorted({format_value(x) for x in all_x}) if not numeric else []
+        for i, ln in enumerate(lines):
+            xs = (np.asarray(ln.x, dtype=np.float64) if numeric
+                  else np.array([categories.index(format_value(x)) for x in ln.x]))
+            ax.errorbar(xs, ln.mean, yerr=np.nan_to_num(ln.spread, nan=0.0), marker="o",
+                        ms=4, capsize=3, lw=1.2, color=f"C{i % 10}", label=ln.algorithm)
+        if not numeric:
+            ax.set_xticks(range(len(categories)), categories)
+        ax.set_title(setting_label(setting) if setting else "all runs", fontsize=10)
+        ax.set_xlabel(short_key(key) if key.count(".") <= 1 else key)
+        ax.set_ylabel("final evaluation return")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    what = metric or "last100 on GridChaos, last8pct otherwise"
+    fig.suptitle(f"Final return ({what}) against {key}: mean over seeds ± {spread_kind}",
+                 fontsize=11)
+    return _save(fig, out_base)
+
+
+@dataclass(frozen=True)
+class Runtime:
+    algorithm: str
+    ratio: float
+    """Mean over seeds of wall seconds per env step, over the reference's mean."""
+    spread: float
+    seeds: int
+
+
+def runtimes(study: Study, spread_kind: str = "std"
+             ) -> dict[tuple[tuple[str, Any], ...], tuple[str, bool, list[Runtime]]]:
+    """``{setting: (reference algorithm, is it SAC, [Runtime per algorithm])}``.
+
+    Each run's cost is wall seconds per env step (summary.json's ``wall_s`` and
+    ``env_steps``, else the last metrics row's), so a run stopped early compares fairly; for
+    runs of equal length the ratio is the ratio of wall times (Fig. 6). The reference is SAC
+    (plain ``sac``, else the first ``sac`` variant); with no SAC run in a setting, the first
+    algorithm in the table's order. The spread is across the algorithm's seeds, of each
+    seed's cost over the reference's mean.
+    """
+    check_choice("--spread", spread_kind, SPREADS)
+    out = {}
+    for setting, algos in study.groups().items():
+        cost = {a: [w / s for w, s in (r.wall_and_steps() for r in runs)]
+                for a, runs in algos.items()}
+        sac = [a for a in algos if a.split(" ")[0] == "sac"]
+        ref = "sac" if "sac" in algos else (sac[0] if sac else next(iter(algos)))
+        base = float(np.mean(cost[ref]))
+        if not base > 0:
+            raise ConfigError(f"setting {setting_label(setting)}: the reference {ref} has "
+                              f"wall time {base:g} s per step; cannot take ratios")
+        out[setting] = (ref, bool(sac), [
+            Runtime(a, float(np.mean(c)) / base, spread([x / base for x in c], spread_kind),
+                    len(c)) for a, c in cost.items()])
+    return out
+
+
+def plot_runtime(study: Study, out_base: Path, spread_kind: str = "std") -> list[Path]:
+    """Bars of wall time per env step relative to SAC, one panel per setting; PNG and PDF."""
+    data = runtimes(study, spread_kind)
+    fig, axes = _figure(len(data))
+    for ax, (setting, (ref, is_sac, rows)) in zip(axes, data.items(), strict=True):
+        xs = np.arange(len(rows))
+        ratios = np.array([r.ratio for r in rows])
+        bars = ax.bar(xs, ratios, yerr=np.nan_to_num([r.spread for r in rows], nan=0.0),
+                      capsize=3, color=[f"C{i % 10}" for i in range(len(rows))])
+        for b, r in zip(bars, rows, strict=True):
+            ax.annotate(f"{r.ratio:.2f}x", (b.get_x() + b.get_width() / 2, b.get_height()),
+                        ha="center", va="bottom", fontsize=8, xytext=(0, 2),
+                        textcoords="offset points")
+        ax.axhline(1.0, color="black", lw=0.8, ls="--")
+        ax.set_xticks(xs, [r.algorithm for r in rows], rotation=20, ha="right")
+        ax.set_ylabel(f"wall time per step / {ref}'s")
+        title = setting_label(setting)
+        if not is_sac:
+            title += f"\nrelative to {ref} (no SAC run)"
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3, axis="y")
+    if all(is_sac for _, is_sac, _ in data.values()):
+        against = "SAC"
+    elif not any(is_sac for _, is_sac, _ in data.values()):
+        against = f"{next(iter(data.values()))[0]} (no SAC run)"
+    else:
+        against = "SAC (where a setting has no SAC run: its first algorithm)"
+    fig.suptitle(f"Wall time per env step relative to {against}: mean over seeds "
+                 f"± {spread_kind}", fontsize=11)
+    return _save(fig, out_base)
+
+
+def plot(study: Study, kind: str, out_dir: Path, smooth: int = 10, key: str | None = None,
+         metric: str | None = None, last: int = 100, spread_kind: str = "std"
+         ) -> list[Path]:
+    """Draw one ``kind`` of figure into ``out_dir/<kind>.png`` and ``.pdf``."""
+    check_choice("--kind", kind, KINDS)
+    base = Path(out_dir) / kind
+    if kind == "curves":
+        return plot_curves(study, base, smooth, spread_kind)
+    if kind == "sensitivity":
+        return plot_sensitivity(study, base, key, metric, last, spread_kind)
+    return plot_runtime(study, base, spread_kind)
+
+
+__all__: Sequence[str] = [
+    "KINDS", "Curve", "Runtime", "SensitivityLine", "curves", "moving_average", "plot",
+    "plot_curves", "plot_runtime", "plot_sensitivity", "runtimes", "sensitivity",
+    "sensitivity_key",
+]

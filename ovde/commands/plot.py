@@ -1,0 +1,77 @@
+"""``ovde plot SWEEP --kind curves|sensitivity|runtime``: the paper's figures from the runs
+below a sweep directory (docs/tables.md).
+
+Nothing heavy is imported at module level: numpy and matplotlib are imported in ``main``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+KINDS = ("curves", "sensitivity", "runtime")
+
+_EPILOG = """\
+examples:
+  ovde plot runs/table5 --kind curves --smooth 20        # Figs. 4a-b, 8, 9, 11
+  ovde plot runs/fig4c --kind sensitivity                # Figs. 4c, 10 (the key that varies)
+  ovde plot runs/fig6 --kind runtime --out figures/      # Fig. 6
+
+writes <kind>.png and <kind>.pdf into --out. docs/tables.md explains each figure.
+"""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "plot", help="learning curves, sensitivity or runtime figures of a sweep",
+        description="Draw one figure of the runs below SWEEP as PNG and PDF.",
+        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("sweep", metavar="SWEEP",
+                   help="a directory with run directories below it (at any depth)")
+    p.add_argument("--kind", required=True, metavar="K",
+                   help="curves: mean evaluation return across seeds against env steps with "
+                        "a shaded spread; sensitivity: final return against a grid parameter "
+                        "with error bars; runtime: wall time per env step relative to SAC")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="where the files go (default: SWEEP/figures)")
+    p.add_argument("--smooth", type=int, default=10, metavar="K",
+                   help="curves: uniform trailing moving average over K epochs, 1 = none "
+                        "(default: 10)")
+    p.add_argument("--key", default=None, metavar="KEY",
+                   help="sensitivity: the config key on the x axis, e.g. ovd.explore_step "
+                        "(default: the one key that differs across the runs' settings)")
+    p.add_argument("--metric", default=None, metavar="M",
+                   help="sensitivity: last100 or last8pct, as in ovde table (default: last100 "
+                        "on GridChaos, last8pct on every other env)")
+    p.add_argument("--last", type=int, default=100, metavar="N",
+                   help="sensitivity: the window of last100 and the cap of last8pct "
+                        "(default: 100)")
+    p.add_argument("--spread", default="std", metavar="S",
+                   help="shading and error bars: std (ddof=1), half-std or sem (default: std)")
+
+
+def main(args: argparse.Namespace) -> int:
+    from ovde.analysis import collect, figures, tables
+
+    tables.check_choice("--kind", args.kind, KINDS)
+    tables.check_choice("--spread", args.spread, tables.SPREADS)
+    if args.metric is not None:
+        tables.check_choice("--metric", args.metric, tables.METRICS)
+    if args.last < 1:
+        from ovde.config import ConfigError
+
+        raise ConfigError(f"--last {args.last}: must be >= 1")
+    figures.moving_average([], args.smooth)  # checks --smooth before anything is read
+    study = collect.load_study(args.sweep)
+    out = Path(args.out) if args.out is not None else Path(args.sweep) / "figures"
+    if out.exists() and not out.is_dir():
+        from ovde.config import ConfigError
+
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    paths = figures.plot(study, args.kind, out, smooth=args.smooth, key=args.key,
+                         metric=args.metric, last=args.last, spread_kind=args.spread)
+    for path in study.skipped:
+        print(f"ovde: note: {path} has no finished epoch yet; left out", file=sys.stderr)
+    print(f"wrote {', '.join(str(p) for p in paths)} ({len(study.runs)} runs)")
+    return 0

@@ -1,0 +1,97 @@
+"""``ovde table SWEEP``: the paper's results table, IQM and probability of improvement of
+the runs below a sweep directory (docs/tables.md).
+
+Nothing heavy is imported at module level: numpy, rliable and pandas are imported in
+``main``, so that ``ovde --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+FORMATS = ("md", "csv", "tex")
+
+_EPILOG = """\
+examples:
+  ovde table runs/table5                      # Markdown on stdout, all files in runs/table5/tables
+  ovde table runs/table3 --metric last8pct --spread half-std --out results/ --format md,tex
+
+files written to --out: results.md, results.csv, results.tex (the --format ones), iqm.md,
+iqm.csv, pi.md, pi.csv. A run directory is any folder holding config.yaml and metrics.csv,
+at any depth below SWEEP. docs/tables.md explains every column.
+"""
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "table", help="the results table, IQM and probability of improvement of a sweep",
+        description="Per setting and algorithm: the average evaluation return over the last "
+                    "epochs with its spread across seeds, the seeds, the FRG epoch; IQM with "
+                    "95% stratified-bootstrap intervals and the probability of improvement "
+                    "between algorithms (rliable).",
+        epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("sweep", metavar="SWEEP",
+                   help="a directory with run directories below it (at any depth)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="where the files go (default: SWEEP/tables)")
+    p.add_argument("--format", default="md,csv,tex", metavar="LIST",
+                   help="comma-separated formats of the results table: md, csv, tex "
+                        "(default: md,csv,tex; IQM and PI are always md and csv)")
+    p.add_argument("--metric", default=None, metavar="M",
+                   help="last100: mean over the last --last epochs (Tables 5, 6); last8pct: "
+                        "over the last ceil(8%% of the epochs), at most --last (Table 3) "
+                        "(default: last100 on GridChaos, last8pct on every other env)")
+    p.add_argument("--last", type=int, default=100, metavar="N",
+                   help="the window of last100 and the cap of last8pct, in epochs; a run with "
+                        "fewer epochs is averaged over all of them (default: 100)")
+    p.add_argument("--spread", default="std", metavar="S",
+                   help="spread across seeds: std (sample standard deviation, ddof=1), "
+                        "half-std (half of it, as the paper's captions say), sem (std / "
+                        "sqrt(seeds)) (default: std)")
+    p.add_argument("--reps", type=int, default=2000, metavar="R",
+                   help="bootstrap replications of the IQM and PI intervals (default: 2000)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the bootstrap's random generator (default: 0)")
+
+
+def main(args: argparse.Namespace) -> int:
+    from ovde.analysis import collect, tables
+    from ovde.config import ConfigError
+
+    formats = [f.strip() for f in args.format.split(",") if f.strip()]
+    for f in formats or [""]:
+        tables.check_choice("--format", f, FORMATS)
+    if args.metric is not None:
+        tables.check_choice("--metric", args.metric, tables.METRICS)
+    tables.check_choice("--spread", args.spread, tables.SPREADS)
+    study = collect.load_study(args.sweep)
+    rows = tables.results(study, args.metric, args.last, args.spread)
+    text = {"results.md": tables.results_markdown(rows, args.spread, args.last),
+            "results.csv": tables.results_csv(rows, study, args.spread),
+            "results.tex": tables.results_latex(rows, args.spread, args.last)}
+    text = {k: v for k, v in text.items() if k.rsplit(".", 1)[1] in formats}
+    try:
+        iqm = tables.iqm(rows, args.reps, args.seed)
+        pi = tables.probability_of_improvement(rows, args.reps, args.seed)
+    except ImportError as exc:
+        raise ConfigError(f"IQM and PI need rliable ({exc}); pip install 'ovde[analysis]'"
+                          ) from None
+    text.update({"iqm.md": tables.iqm_markdown(iqm, args.reps, args.seed),
+                 "iqm.csv": tables.iqm_csv(iqm),
+                 "pi.md": tables.pi_markdown(pi, args.reps, args.seed),
+                 "pi.csv": tables.pi_csv(pi)})
+    out = Path(args.out) if args.out is not None else Path(args.sweep) / "tables"
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    for name, content in text.items():
+        (out / name).write_text(content)
+    print(tables.results_markdown(rows, args.spread, args.last))
+    print(text["iqm.md"])
+    print(text["pi.md"], end="")
+    for path in study.skipped:
+        print(f"ovde: note: {path} has no finished epoch yet; left out", file=sys.stderr)
+    print(f"ovde: wrote {', '.join(text)} to {out} ({len(study.runs)} runs)", file=sys.stderr)
+    return 0

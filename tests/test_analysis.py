@@ -1,0 +1,490 @@
+"""``ovde table`` and ``ovde plot`` on hand-made run directories whose numbers are computed by
+hand here: the average over the last 100 epochs and its spread, FRG, the IQM of a known
+sample, the probability of improvement, the three output formats, each figure, and bad input
+(one line, exit 2, nothing written)."""
+
+from __future__ import annotations
+
+import ast
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ovde import ALGORITHMS, Config
+from ovde.analysis import collect, figures, tables
+from ovde.cli import main
+
+GC = "ovde/GridChaos-v0"
+HEADER = ["epoch", "env_steps", "wall_s", "eval_return_mean", "eval_return_std",
+          "train_return", "reached_goal", "critic_loss", "a_future_column"]
+
+
+def write_run(path: Path, returns, *, algo="dsac", seed=0, env_id=GC, env_kwargs=None,
+              reached=None, wall_per_epoch=1.0, steps_per_epoch=100, summary=None,
+              **overrides) -> Path:
+    """A run directory as ``ovde train`` writes it: config.yaml (the algorithm's defining OVD
+    settings applied) and metrics.csv with ``returns`` as eval_return_mean per epoch."""
+    cfg = Config(algo=algo, env_id=env_id, env_kwargs=dict(env_kwargs or {}), seed=seed,
+                 steps_per_epoch=steps_per_epoch)
+    defining = {f"ovd.{k}": v for k, v in ALGORITHMS[algo].ovd_overrides}
+    cfg = cfg.with_overrides({**defining, **overrides})
+    path.mkdir(parents=True)
+    (path / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    if reached is None:
+        reached = [0.0 if "GridChaos" in env_id else math.nan] * len(returns)
+    with (path / "metrics.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(HEADER)
+        for e, (r, g) in enumerate(zip(returns, reached, strict=True), start=1):
+            w.writerow([e, e * steps_per_epoch, e * wall_per_epoch, repr(float(r)), 0.5,
+                        "nan", repr(float(g)), 0.1, 7])
+    if summary is not None:
+        (path / "summary.json").write_text(__import__("json").dumps(summary))
+    return path
+
+
+def ramp(epochs: int, offset: float) -> list[float]:
+    """eval return e - 0.5 + offset at epoch e = 1..epochs."""
+    return [e - 0.5 + offset for e in range(1, epochs + 1)]
+
+
+@pytest.fixture
+def sweep(tmp_path) -> Path:
+    """GridChaos noise=A: dsac seeds 0-2 with 120 epochs (ramps, offsets 0, 10, 20), ovde_g
+    seeds 0-1 with 120 epochs that never reach the goal; Pendulum: dsac seeds 0-1 with 40
+    epochs (no goal reported). Nested at different depths."""
+    root = tmp_path / "sweep"
+    reached0 = [0.0] * 120
+    reached0[36] = 0.4  # seed 0 first reaches the goal at epoch 37
+    reached1 = [0.0] * 120
+    reached1[24] = 0.2  # seed 1 at epoch 25 (and again at 26)
+    reached1[25] = 1.0
+    for seed, offset, reached in ((0, 0, reached0), (1, 10, reached1), (2, 20, None)):
+        write_run(root / "gc" / f"dsac_s{seed}", ramp(120, offset), seed=seed,
+                  env_kwargs={"noise": "A"}, reached=reached)
+    for seed in (0, 1):
+        write_run(root / "gc" / "deeper" / f"ovde_g_s{seed}", [5.0 + seed] * 120,
+                  algo="ovde_g", seed=seed, env_kwargs={"noise": "A"})
+        write_run(root / f"pend_s{seed}", ramp(40, 100 * seed), seed=seed,
+                  env_id="Pendulum-v1")
+    return root
+
+
+def _one_error_line(capsys, *needles: str) -> str:
+    cap = capsys.readouterr()
+    assert cap.err.startswith("ovde: error:"), cap.err
+    assert cap.err.count("\n") == 1, cap.err
+    assert "Traceback" not in cap.err
+    assert cap.out == ""
+    for n in needles:
+        assert n in cap.err, (n, cap.err)
+    return cap.err
+
+
+# -- the results table ------------------------------------------------------------------
+def test_window_sizes():
+    assert tables.window_size(120, "last100") == 100
+    assert tables.window_size(40, "last100") == 40          # fewer epochs: all of them
+    assert tables.window_size(120, "last100", last=50) == 50
+    assert tables.window_size(1250, "last8pct") == 100      # ceil(0.08 * 1250) = 100
+    assert tables.window_size(120, "last8pct") == 10        # ceil(9.6) = 10
+    assert tables.window_size(13, "last8pct") == 2          # ceil(1.04) = 2
+    assert tables.window_size(12, "last8pct") == 1          # ceil(0.96) = 1
+    assert tables.window_size(3000, "last8pct") == 100      # ceil(240), capped at 100
+    assert tables.window_size(25, "last8pct") == 2          # ceil(2.0) = 2 exactly
+
+
+def test_last100_average_spread_seeds_and_frg(sweep):
+    study = collect.load_study(sweep)
+    rows = {(r.setting_label, r.algorithm): r for r in tables.results(study)}
+    assert set(rows) == {("ovde/GridChaos-v0 noise=A", "dsac"),
+                         ("ovde/GridChaos-v0 noise=A", "ovde_g"), ("Pendulum-v1", "dsac")}
+    dsac = rows["ovde/GridChaos-v0 noise=A", "dsac"]
+    # Last 100 of 120 epochs = epochs 21..120, mean epoch (21 + 120) / 2 = 70.5, so the ramp
+    # e - 0.5 + offset averages 70 + offset: 70, 80, 90 (all 120 epochs would give 60, 70, 80).
+    assert dsac.metric == "last100"
+    assert dsac.scores == pytest.approx((70.0, 80.0, 90.0), abs=1e-12)
+    assert dsac.windows == (100, 100, 100)
+    assert dsac.mean == pytest.approx(80.0)
+    # sample std: sqrt(((70-80)^2 + 0 + (90-80)^2) / (3 - 1)) = sqrt(100) = 10
+    assert dsac.spread == pytest.approx(10.0)
+    assert dsac.seeds == (0, 1, 2)
+    # FRG: seed 0 first at epoch 37, seed 1 at 25, seed 2 never -> the first any seed: 25
+    assert (dsac.frg_epoch, dsac.frg) == (25, "25")
+    ovde_g = rows["ovde/GridChaos-v0 noise=A", "ovde_g"]
+    assert ovde_g.mean == pytest.approx(5.5)                 # (5 + 6) / 2
+    assert (ovde_g.frg_epoch, ovde_g.frg) == (None, "120+")  # no seed reached it in 120
+    pend = rows["Pendulum-v1", "dsac"]
+    # Not GridChaos: Table 3's last 8% by default: ceil(0.08 * 40) = 4 epochs, 37..40, mean
+    # epoch 38.5, so 38 + offset: 38 and 138; mean 88, std sqrt((50^2 + 50^2) / 1) = 70.711
+    assert pend.metric == "last8pct"
+    assert pend.windows == (4, 4)
+    assert pend.scores == pytest.approx((38.0, 138.0))
+    assert pend.spread == pytest.approx(math.sqrt(5000.0))
+    assert pend.frg == ""                                    # Pendulum reports no goal
+
+
+def test_metric_and_spread_options(sweep):
+    study = collect.load_study(sweep)
+    rows = {(r.setting_label, r.algorithm): r
+            for r in tables.results(study, metric="last100", spread_kind="half-std")}
+    # Pendulum's 40 epochs are fewer than 100: all of them, mean epoch 20.5 -> 20 and 120
+    pend = rows["Pendulum-v1", "dsac"]
+    assert pend.windows == (40, 40)
+    assert pend.scores == pytest.approx((20.0, 120.0))
+    assert pend.spread == pytest.approx(0.5 * math.sqrt(5000.0))   # half of 70.711
+    assert rows["ovde/GridChaos-v0 noise=A", "dsac"].spread == pytest.approx(5.0)
+    rows = {(r.setting_label, r.algorithm): r
+            for r in tables.results(study, metric="last8pct", spread_kind="sem")}
+    dsac = rows["ovde/GridChaos-v0 noise=A", "dsac"]
+    # last 8% of 120 = 10 epochs, 111..120, mean epoch 115.5 -> 115, 125, 135
+    assert dsac.scores == pytest.approx((115.0, 125.0, 135.0))
+    assert dsac.spread == pytest.approx(10.0 / math.sqrt(3.0))      # sem = 10 / sqrt(3)
+    # --last 10 with last100: epochs 111..120 too
+    rows = {(r.setting_label, r.algorithm): r
+            for r in tables.results(study, metric="last100", last=10)}
+    assert rows["ovde/GridChaos-v0 noise=A", "dsac"].scores == pytest.approx((115.0, 125.0, 135.0))
+    assert tables.spread([3.0], "std") != tables.spread([3.0], "std")  # one seed: nan
+
+
+def test_grouping_settings_and_variants(tmp_path):
+    root = tmp_path / "s"
+    write_run(root / "a", [1.0], algo="ovde_g", **{"ovd.explore_step": 0.01})
+    write_run(root / "b", [2.0], algo="ovde_g", **{"ovd.explore_step": 0.1})
+    write_run(root / "c", [3.0], algo="ovde_g",
+              **{"ovd.explore_step": 0.1, "ovd.ovd_gradient": "pdf"})
+    write_run(root / "d", [4.0], algo="ovde_q", **{"ovd.explore_step": 0.1})
+    write_run(root / "e", [5.0], algo="dsac", seed=3, torch_threads=1)
+    study = collect.load_study(root)
+    # explore_step (numeric) is a setting; ovd_gradient (a string) a variant; z_pi and
+    # pessimistic follow from the algorithm; seed and torch_threads are never keys.
+    assert study.setting_keys == ("env_id", "ovd.explore_step")
+    assert study.variant_keys == ("ovd.ovd_gradient",)
+    groups = {collect.setting_label(s): list(a) for s, a in study.groups().items()}
+    assert groups == {
+        "ovde/GridChaos-v0 explore_step=0.01": ["ovde_g [ovd_gradient=paper]"],
+        "ovde/GridChaos-v0 explore_step=0.05": ["dsac [ovd_gradient=paper]"],
+        "ovde/GridChaos-v0 explore_step=0.1": ["ovde_g [ovd_gradient=paper]",
+                                               "ovde_g [ovd_gradient=pdf]",
+                                               "ovde_q [ovd_gradient=paper]"]}
+
+
+def test_duplicate_run_is_an_error(tmp_path, capsys):
+    write_run(tmp_path / "s" / "a", [1.0])
+    write_run(tmp_path / "s" / "b", [1.0])
+    assert main(["table", str(tmp_path / "s")]) == 2
+    _one_error_line(capsys, "same setting", "seed (0)")
+
+
+# -- rliable ----------------------------------------------------------------------------
+def test_iqm_of_a_known_sample(tmp_path):
+    from rliable import metrics
+
+    scores = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 100.0]
+    for seed, s in enumerate(scores):
+        write_run(tmp_path / "s" / f"r{seed}", [s] * 5, seed=seed)
+    rows = tables.results(collect.load_study(tmp_path / "s"))
+    (iqm,) = tables.iqm(rows, reps=200, seed=0)
+    # IQM = mean of the middle 50%: drop 2 of 8 at each end -> (3 + 4 + 5 + 6) / 4 = 4.5
+    # (the mean would be 128 / 8 = 16)
+    assert iqm.iqm == pytest.approx(4.5)
+    assert metrics.aggregate_iqm(np.array(scores).reshape(-1, 1)) == pytest.approx(4.5)
+    assert iqm.seeds == 8
+    assert 1.0 <= iqm.low <= 4.5 <= iqm.high <= 100.0
+    again = tables.iqm(rows, reps=200, seed=0)[0]
+    assert (again.low, again.high) == (iqm.low, iqm.high)   # same seed, same interval
+    # a constant sample has a zero-width interval at the value
+    write_run(tmp_path / "c" / "r", [7.0] * 3)
+    (const,) = tables.iqm(tables.results(collect.load_study(tmp_path / "c")), reps=50)
+    assert (const.iqm, const.low, const.high) == pytest.approx((7.0, 7.0, 7.0))
+
+
+def test_intervals_are_rliables_with_a_seeded_generator():
+    """Our intervals equal rliable.library.get_interval_estimates' once numpy's global state
+    (which rliable 1.2 draws from, ignoring random_state) is seeded the same way; ours leave
+    the global state alone."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    x = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 100.0]).reshape(-1, 1)
+    y = np.array([0.0, 2.0, 2.0, 9.0]).reshape(-1, 1)
+    saved = np.random.get_state()  # noqa: NPY002 (rliable 1.2 reads the global state)
+    try:
+        ours_iqm = tables._interval(x, lambda a: np.array([metrics.aggregate_iqm(a)]), 300, 4)
+        ours_pi = tables._interval((x, y), metrics.probability_of_improvement, 100, 4)
+        assert np.array_equal(np.random.get_state()[1], saved[1])  # noqa: NPY002
+        np.random.seed(4)  # noqa: NPY002
+        p, ci = rly.get_interval_estimates({"x": x}, lambda a: np.array(
+            [metrics.aggregate_iqm(a)]), reps=300)
+        assert ours_iqm == pytest.approx((p["x"][0], ci["x"][0, 0], ci["x"][1, 0]), abs=0)
+        np.random.seed(4)  # noqa: NPY002
+        p, ci = rly.get_interval_estimates({"xy": (x, y)}, metrics.probability_of_improvement,
+                                           reps=100)
+        assert ours_pi == pytest.approx((p["xy"], ci["xy"][0][0], ci["xy"][1][0]), abs=0)
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+
+
+def test_probability_of_improvement_hand_computed(tmp_path):
+    for seed, (x, y) in enumerate(zip([1.0, 2.0, 3.0], [0.0, 2.0, 2.0], strict=True)):
+        write_run(tmp_path / "s" / f"dsac{seed}", [x] * 3, seed=seed)
+        write_run(tmp_path / "s" / f"ovde{seed}", [y] * 3, algo="ovde_g", seed=seed)
+    rows = tables.results(collect.load_study(tmp_path / "s"))
+    (pi,) = tables.probability_of_improvement(rows, reps=100, seed=0)
+    # P(X > Y) + P(X = Y) / 2 over the 9 pairs, X = dsac [1, 2, 3], Y = ovde_g [0, 2, 2]:
+    # x=1: beats 0 -> 1; x=2: beats 0, ties 2 twice -> 1 + 0.5 + 0.5 = 2; x=3: beats all -> 3
+    # (1 + 2 + 3) / 9 = 2/3
+    assert (pi.x, pi.y) == ("dsac", "ovde_g")
+    assert pi.p == pytest.approx(2.0 / 3.0)
+    assert 0.0 <= pi.low <= pi.p <= pi.high <= 1.0
+
+
+# -- the command and its formats -------------------------------------------------------
+def test_table_command_writes_three_formats(sweep, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["table", str(sweep), "--out", str(out), "--reps", "50"]) == 0
+    cap = capsys.readouterr()
+    assert sorted(p.name for p in out.iterdir()) == [
+        "iqm.csv", "iqm.md", "pi.csv", "pi.md", "results.csv", "results.md", "results.tex"]
+    md = (out / "results.md").read_text()
+    assert cap.out.startswith(md)
+    assert "sample standard deviation across seeds (ddof=1)" in md
+    assert "| ovde/GridChaos-v0 noise=A | dsac | last 100 | 100 | 80.00 | 10.00 | 3 | 25 |" in md
+    # ovde_g: seeds 5 and 6, mean 5.5, std |6 - 5| / sqrt(2) = 0.71, no goal in 120 epochs
+    assert "| ovde/GridChaos-v0 noise=A | ovde_g | last 100 | 100 | 5.50 | 0.71 | 2 | 120+ |" in md
+    assert "| Pendulum-v1 | dsac | last 8% (<= 100) | 4 | 88.00 | 70.71 | 2 |  |" in md
+    rows = list(csv.DictReader(io.StringIO((out / "results.csv").read_text())))
+    by = {(r["setting"], r["algorithm"]): r for r in rows}
+    d = by["ovde/GridChaos-v0 noise=A", "dsac"]
+    assert (d["env_id"], d["env_kwargs.noise"], d["metric"]) == (GC, "A", "last100")
+    assert float(d["return_mean"]) == pytest.approx(80.0)
+    assert float(d["return_spread"]) == pytest.approx(10.0)
+    assert [float(x) for x in d["seed_scores"].split(";")] == pytest.approx([70, 80, 90])
+    assert (d["seeds"], d["seed_list"], d["frg_epoch"], d["frg"]) == ("3", "0;1;2", "25", "25")
+    g = by["ovde/GridChaos-v0 noise=A", "ovde_g"]
+    # std of [5, 6]: sqrt((0.5^2 + 0.5^2) / 1) = 0.70711
+    assert float(g["return_spread"]) == pytest.approx(math.sqrt(0.5))
+    assert (g["frg_epoch"], g["frg"]) == ("", "120+")
+    p = by["Pendulum-v1", "dsac"]
+    assert (p["metric"], p["epochs_min"], p["frg"]) == ("last8pct", "4", "")
+    tex = (out / "results.tex").read_text()
+    assert r"\begin{tabular}{lllrrrrr}" in tex and r"\end{table}" in tex
+    assert (r"ovde/GridChaos-v0 noise=A & dsac & last 100 & 100 & 80.00 & 10.00 & 3 & 25 \\"
+            in tex)
+    assert r"ovde\_g & last 100" in tex and r"120+ \\" in tex
+    assert r"last 8\% ($\leq$ 100) & 4 & 88.00" in tex
+    iqm = list(csv.DictReader(io.StringIO((out / "iqm.csv").read_text())))
+    # settings in sorted order ("Pendulum-v1" < "ovde/..."), algorithms in the registry's
+    assert [(r["setting"], r["algorithm"], r["seeds"]) for r in iqm] == [
+        ("Pendulum-v1", "dsac", "2"), ("ovde/GridChaos-v0 noise=A", "dsac", "3"),
+        ("ovde/GridChaos-v0 noise=A", "ovde_g", "2")]
+    # IQM of 3 values: scipy's trim_mean cuts int(0.25 * 3) = 0 -> the mean, 80
+    assert float(iqm[1]["iqm"]) == pytest.approx(80.0)
+    pi = list(csv.DictReader(io.StringIO((out / "pi.csv").read_text())))
+    # one pair in the GridChaos setting; dsac's 70, 80, 90 all beat ovde_g's 5, 6: P = 1
+    assert [(r["x"], r["y"], float(r["p_x_gt_y"])) for r in pi] == [("dsac", "ovde_g", 1.0)]
+
+
+def test_table_format_subset_and_default_out(sweep, capsys):
+    assert main(["table", str(sweep), "--format", "csv", "--reps", "20",
+                 "--spread", "half-std"]) == 0
+    out = sweep / "tables"
+    assert sorted(p.name for p in out.iterdir()) == ["iqm.csv", "iqm.md", "pi.csv", "pi.md",
+                                                    "results.csv"]
+    assert "half the sample standard deviation" in capsys.readouterr().out
+    rows = list(csv.DictReader(io.StringIO((out / "results.csv").read_text())))
+    assert [r["algorithm"] for r in rows] == ["dsac", "dsac", "ovde_g"]
+    assert float(rows[1]["return_spread"]) == pytest.approx(5.0)   # 10 / 2
+    assert rows[1]["spread"] == "half-std"
+    # the tables/ folder holds no run directory: the sweep reads the same afterwards
+    assert len(collect.load_study(sweep).runs) == 7
+
+
+def test_run_without_a_finished_epoch_is_left_out(sweep, capsys):
+    d = sweep / "gc" / "dsac_s3"
+    write_run(d, [], seed=3, env_kwargs={"noise": "A"})
+    assert (d / "metrics.csv").read_text().count("\n") == 1   # the header only
+    assert main(["table", str(sweep), "--reps", "20"]) == 0
+    cap = capsys.readouterr()
+    assert "| ovde/GridChaos-v0 noise=A | dsac | last 100 | 100 | 80.00 | 10.00 | 3 |" in cap.out
+    assert f"{d} has no finished epoch yet" in cap.err
+
+
+# -- figures ----------------------------------------------------------------------------
+def test_moving_average():
+    x = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    # k=2: [1, (1+2)/2, (2+3)/2, (3+4)/2, (4+5)/2]
+    assert figures.moving_average(x, 2) == pytest.approx([1.0, 1.5, 2.5, 3.5, 4.5])
+    # k=3: [1, 1.5, (1+2+3)/3, (2+3+4)/3, (3+4+5)/3]
+    assert figures.moving_average(x, 3) == pytest.approx([1.0, 1.5, 2.0, 3.0, 4.0])
+    assert figures.moving_average(x, 1) == pytest.approx(x)
+    assert figures.moving_average(x, 50) == pytest.approx(np.cumsum(x) / np.arange(1, 6))
+
+
+def test_curves_mean_and_spread_on_common_epochs(tmp_path):
+    write_run(tmp_path / "s" / "a", [0.0, 2.0, 4.0, 6.0], seed=0)
+    write_run(tmp_path / "s" / "b", [2.0, 4.0, 6.0], seed=1)   # one epoch fewer
+    ((setting, (c,)),) = figures.curves(collect.load_study(tmp_path / "s"), smooth=1).items()
+    # common epochs 1..3: mean [1, 3, 5]; each std sqrt((1^2 + 1^2) / 1) = sqrt(2)
+    assert c.mean == pytest.approx([1.0, 3.0, 5.0])
+    assert c.spread == pytest.approx([math.sqrt(2.0)] * 3)
+    assert c.env_steps == pytest.approx([100.0, 200.0, 300.0])
+    ((_, (c2,)),) = figures.curves(collect.load_study(tmp_path / "s"), smooth=2).items()
+    # smoothed per seed first: a -> [0, 1, 3], b -> [2, 3, 5]; mean [1, 2, 4]
+    assert c2.mean == pytest.approx([1.0, 2.0, 4.0])
+
+
+def test_sensitivity_numbers(tmp_path):
+    root = tmp_path / "s"
+    for seed, (lo, hi) in enumerate([(10.0, 30.0), (20.0, 50.0)]):
+        write_run(root / f"lo{seed}", [lo] * 3, algo="ovde_g", seed=seed,
+                  **{"ovd.explore_step": 0.01})
+        write_run(root / f"hi{seed}", [hi] * 3, algo="ovde_g", seed=seed,
+                  **{"ovd.explore_step": 0.1})
+    study = collect.load_study(root)
+    assert figures.sensitivity_key(study, None) == "ovd.explore_step"
+    ((setting, (line,)),) = figures.sensitivity(study, "ovd.explore_step").items()
+    assert collect.setting_label(setting) == "ovde/GridChaos-v0"
+    assert line.x == (0.01, 0.1)
+    assert line.mean == pytest.approx([15.0, 40.0])            # (10+20)/2, (30+50)/2
+    # std: |20-10| / sqrt(2) = 7.0711, |50-30| / sqrt(2) = 14.142
+    assert line.spread == pytest.approx([10 / math.sqrt(2), 20 / math.sqrt(2)])
+
+
+def test_runtime_ratios(tmp_path):
+    root = tmp_path / "s"
+    # wall per step: sac 100/1000 = 0.1 and 120/1000 = 0.12 (mean 0.11); dsac 0.165 twice
+    # -> 0.165 / 0.11 = 1.5. summary.json wins over the metrics rows (which say 1 s/epoch).
+    for seed, wall in enumerate([100.0, 120.0]):
+        write_run(root / f"sac{seed}", [0.0] * 10, algo="sac", seed=seed,
+                  summary={"wall_s": wall, "env_steps": 1000})
+        write_run(root / f"dsac{seed}", [0.0] * 10, seed=seed,
+                  summary={"wall_s": 165.0, "env_steps": 1000})
+    ((_, (ref, is_sac, rows)),) = figures.runtimes(collect.load_study(root)).items()
+    assert (ref, is_sac) == ("sac", True)
+    assert [(r.algorithm, r.seeds) for r in rows] == [("sac", 2), ("dsac", 2)]
+    assert rows[0].ratio == pytest.approx(1.0)
+    assert rows[1].ratio == pytest.approx(1.5)
+    # sac seeds 0.1 / 0.11 and 0.12 / 0.11: std |0.02 / 0.11| / sqrt(2)
+    assert rows[0].spread == pytest.approx(0.02 / 0.11 / math.sqrt(2))
+    # without SAC, relative to the first algorithm; from the metrics rows: dsac 10 s / 1000
+    # steps, ovde_g 30 s / 1000 -> 3.0
+    root2 = tmp_path / "t"
+    write_run(root2 / "a", [0.0] * 10, wall_per_epoch=1.0)
+    write_run(root2 / "b", [0.0] * 10, algo="ovde_g", wall_per_epoch=3.0)
+    ((_, (ref, is_sac, rows)),) = figures.runtimes(collect.load_study(root2)).items()
+    assert (ref, is_sac) == ("dsac", False)
+    assert [r.ratio for r in rows] == pytest.approx([1.0, 3.0])
+
+
+@pytest.mark.parametrize("kind,extra", [("curves", ["--smooth", "3"]),
+                                        ("sensitivity", []), ("runtime", [])])
+def test_each_plot_kind_writes_png_and_pdf(tmp_path, capsys, kind, extra):
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        for step in (0.01, 0.1):
+            write_run(root / f"g{step}_{seed}", ramp(30, seed + 10 * step), algo="ovde_g",
+                      seed=seed, **{"ovd.explore_step": step})
+        write_run(root / f"sac{seed}", ramp(30, seed), algo="sac", seed=seed,
+                  **{"ovd.explore_step": 0.1})
+    out = tmp_path / "fig"
+    assert main(["plot", str(root), "--kind", kind, "--out", str(out), *extra]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [f"{kind}.pdf", f"{kind}.png"]
+    png, pdf = (out / f"{kind}.png").read_bytes(), (out / f"{kind}.pdf").read_bytes()
+    assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 5000
+    assert pdf.startswith(b"%PDF") and len(pdf) > 1000
+    assert f"{kind}.png" in capsys.readouterr().out
+
+
+# -- bad input --------------------------------------------------------------------------
+def _bad_metrics(root: Path, text: str) -> Path:
+    d = write_run(root / "r", [1.0, 2.0])
+    (d / "metrics.csv").write_text(text)
+    return root
+
+
+@pytest.mark.parametrize("make,args,needles", [
+    (lambda r: r / "missing", [], ["does not exist"]),
+    (lambda r: (r / "empty" / "sub").mkdir(parents=True) or r / "empty", [],
+     ["no run directories"]),
+    (lambda r: _bad_metrics(r, "epoch,env_steps,wall_s,eval_return_mean,reached_goal\n"
+                               "1,100,1.0,abc,0\n"), [],
+     ["metrics.csv line 2", "eval_return_mean='abc' is not a number"]),
+    (lambda r: _bad_metrics(r, "epoch,env_steps,eval_return_mean\n1,100,1.0\n"), [],
+     ["missing column(s) wall_s, reached_goal"]),
+    (lambda r: _bad_metrics(r, "epoch,env_steps,wall_s,eval_return_mean,reached_goal\n"
+                               "1,100,1.0,2.0\n"), [], ["line 2: 4 fields, the header has 5"]),
+    (lambda r: _bad_metrics(r, "epoch,env_steps,wall_s,eval_return_mean,reached_goal\n"
+                               "1,100,1.0,2.0,0\n3,300,3.0,2.0,0\n"), [],
+     ["line 3: epoch=3, expected 2"]),
+    (lambda r: _bad_metrics(r, ""), [], ["empty (no header row)"]),
+])
+@pytest.mark.parametrize("command", [["table"], ["plot", "--kind", "curves"]])
+def test_bad_sweeps_are_one_line_and_write_nothing(tmp_path, capsys, make, args, needles,
+                                                   command):
+    root = make(tmp_path)
+    out = tmp_path / "out"
+    assert main([command[0], str(root), "--out", str(out), *command[1:], *args]) == 2
+    _one_error_line(capsys, *needles)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args,needles", [
+    (["plot", "--kind", "violin"], ["--kind 'violin'", "curves, sensitivity, runtime"]),
+    (["plot", "--kind", "sensitivity", "--key", "ovd.betta"],
+     ["--key 'ovd.betta'", "not a config key", "ovd.explore_step"]),
+    (["plot", "--kind", "curves", "--smooth", "0"], ["--smooth 0"]),
+    (["plot", "--kind", "curves", "--spread", "iqr"], ["--spread 'iqr'", "half-std"]),
+    (["table", "--format", "md,html"], ["--format 'html'", "md, csv, tex"]),
+    (["table", "--metric", "last50"], ["--metric 'last50'", "last100, last8pct"]),
+    (["table", "--spread", "var"], ["--spread 'var'"]),
+    (["table", "--last", "0"], ["--last 0"]),
+    (["table", "--reps", "0"], ["--reps 0"]),
+])
+def test_bad_options_are_one_line_and_write_nothing(tmp_path, capsys, args, needles):
+    root = tmp_path / "s"
+    write_run(root / "a", [1.0] * 3, algo="ovde_g", **{"ovd.explore_step": 0.01})
+    write_run(root / "b", [1.0] * 3, algo="ovde_g", **{"ovd.explore_step": 0.1})
+    out = tmp_path / "out"
+    assert main([args[0], str(root), "--out", str(out), *args[1:]]) == 2
+    _one_error_line(capsys, *needles)
+    assert not out.exists()
+
+
+def test_sensitivity_needs_one_varying_key(tmp_path, capsys):
+    root = tmp_path / "s"
+    write_run(root / "a", [1.0], algo="ovde_g")
+    assert main(["plot", str(root), "--kind", "sensitivity"]) == 2
+    _one_error_line(capsys, "no config key", "--key")
+    write_run(root / "b", [1.0], algo="ovde_g", **{"ovd.explore_step": 0.1, "ovd.beta": 1.0})
+    assert main(["plot", str(root), "--kind", "sensitivity"]) == 2
+    _one_error_line(capsys, "several keys", "ovd.beta, ovd.explore_step")
+    assert not (root / "figures").exists()
+
+
+def test_bad_config_yaml(tmp_path, capsys):
+    d = write_run(tmp_path / "s" / "r", [1.0])
+    (d / "config.yaml").write_text("algo: [unclosed\n")
+    assert main(["table", str(tmp_path / "s")]) == 2
+    _one_error_line(capsys, "config.yaml: not valid YAML")
+    (d / "config.yaml").write_text("seed: 1\n")
+    assert main(["table", str(tmp_path / "s")]) == 2
+    _one_error_line(capsys, "config.yaml: no 'algo' setting")
+
+
+def test_command_modules_import_nothing_heavy():
+    heavy = {"torch", "numpy", "matplotlib", "rliable", "pandas", "scipy"}
+    for name in ("table", "plot"):
+        src = (Path(__file__).parents[1] / "ovde" / "commands" / f"{name}.py").read_text()
+        top = []
+        for node in ast.parse(src).body:
+            if isinstance(node, ast.Import):
+                top += [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                top.append((node.module or "").split(".")[0])
+        assert top and not heavy & set(top), (name, top)
