@@ -279,12 +279,13 @@ def test_table_command_writes_three_formats(sweep, tmp_path, capsys):
     assert r"ovde\_g & last 100" in tex and r"120+ \\" in tex
     assert r"last 8\% ($\leq$ 100) & 4 & 88.00" in tex
     iqm = list(csv.DictReader(io.StringIO((out / "iqm.csv").read_text())))
-    # settings in sorted order ("Pendulum-v1" < "ovde/..."), algorithms in the registry's
+    # settings in case-insensitive sorted order ("ovde/..." < "Pendulum-v1"), algorithms in
+    # the registry's (dsac before ovde_g)
     assert [(r["setting"], r["algorithm"], r["seeds"]) for r in iqm] == [
-        ("Pendulum-v1", "dsac", "2"), ("ovde/GridChaos-v0 noise=A", "dsac", "3"),
-        ("ovde/GridChaos-v0 noise=A", "ovde_g", "2")]
+        ("ovde/GridChaos-v0 noise=A", "dsac", "3"), ("ovde/GridChaos-v0 noise=A", "ovde_g", "2"),
+        ("Pendulum-v1", "dsac", "2")]
     # IQM of 3 values: scipy's trim_mean cuts int(0.25 * 3) = 0 -> the mean, 80
-    assert float(iqm[1]["iqm"]) == pytest.approx(80.0)
+    assert float(iqm[0]["iqm"]) == pytest.approx(80.0)
     pi = list(csv.DictReader(io.StringIO((out / "pi.csv").read_text())))
     # one pair in the GridChaos setting; dsac's 70, 80, 90 all beat ovde_g's 5, 6: P = 1
     assert [(r["x"], r["y"], float(r["p_x_gt_y"])) for r in pi] == [("dsac", "ovde_g", 1.0)]
@@ -298,9 +299,9 @@ def test_table_format_subset_and_default_out(sweep, capsys):
                                                     "results.csv"]
     assert "half the sample standard deviation" in capsys.readouterr().out
     rows = list(csv.DictReader(io.StringIO((out / "results.csv").read_text())))
-    assert [r["algorithm"] for r in rows] == ["dsac", "dsac", "ovde_g"]
-    assert float(rows[1]["return_spread"]) == pytest.approx(5.0)   # 10 / 2
-    assert rows[1]["spread"] == "half-std"
+    assert [r["algorithm"] for r in rows] == ["dsac", "ovde_g", "dsac"]
+    assert float(rows[0]["return_spread"]) == pytest.approx(5.0)   # 10 / 2
+    assert rows[0]["spread"] == "half-std"
     # the tables/ folder holds no run directory: the sweep reads the same afterwards
     assert len(collect.load_study(sweep).runs) == 7
 

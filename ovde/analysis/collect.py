@@ -153,7 +153,8 @@ def _algo_rank(name: str) -> int:
 
 
 def _sort_key(obj: Any) -> Any:
-    """Sort mixed values (None, numbers, strings, tuples of pairs) without TypeError."""
+    """Sort mixed values (None, numbers, strings, tuples of pairs) without TypeError;
+    strings case-insensitively."""
     if isinstance(obj, tuple):
         return tuple(_sort_key(x) for x in obj)
     if obj is None:
@@ -162,7 +163,7 @@ def _sort_key(obj: Any) -> Any:
         return (1, int(obj), "")
     if isinstance(obj, int | float):
         return (1, float(obj), "")
-    return (2, 0, str(obj))
+    return (2, 0, str(obj).casefold())
 
 
 # -- reading ----------------------------------------------------------------------------

@@ -208,8 +208,8 @@ def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     what = metric or "last100 on GridChaos, last8pct otherwise"
-    fig.suptitle(f"Final return ({what}) against {key}: mean over seeds ± {spread_kind}",
-                 fontsize=11)
+    fig.suptitle(f"Final return against {key}\nmean over seeds ± {spread_kind}; {what}",
+                 fontsize=10)
     return _save(fig, out_base)
 
 
@@ -260,9 +260,12 @@ def plot_runtime(study: Study, out_base: Path, spread_kind: str = "std") -> list
         bars = ax.bar(xs, ratios, yerr=np.nan_to_num([r.spread for r in rows], nan=0.0),
                       capsize=3, color=[f"C{i % 10}" for i in range(len(rows))])
         for b, r in zip(bars, rows, strict=True):
-            ax.annotate(f"{r.ratio:.2f}x", (b.get_x() + b.get_width() / 2, b.get_height()),
+            top = r.ratio + (r.spread if math.isfinite(r.spread) else 0.0)
+            ax.annotate(f"{r.ratio:.2f}x", (b.get_x() + b.get_width() / 2, top),
                         ha="center", va="bottom", fontsize=8, xytext=(0, 2),
                         textcoords="offset points")
+        tops = ratios + np.nan_to_num([r.spread for r in rows], nan=0.0)
+        ax.set_ylim(0.0, 1.18 * max(1.0, float(np.max(tops))))
         ax.axhline(1.0, color="black", lw=0.8, ls="--")
         ax.set_xticks(xs, [r.algorithm for r in rows], rotation=20, ha="right")
         ax.set_ylabel(f"wall time per step / {ref}'s")
@@ -277,8 +280,8 @@ def plot_runtime(study: Study, out_base: Path, spread_kind: str = "std") -> list
         against = f"{next(iter(data.values()))[0]} (no SAC run)"
     else:
         against = "SAC (where a setting has no SAC run: its first algorithm)"
-    fig.suptitle(f"Wall time per env step relative to {against}: mean over seeds "
-                 f"± {spread_kind}", fontsize=11)
+    fig.suptitle(f"Wall time per env step relative to {against}\nmean over seeds "
+                 f"± {spread_kind}", fontsize=10)
     return _save(fig, out_base)
 
 

@@ -298,8 +298,8 @@ def metric_text(metric: str, last: int = 100) -> str:
 
 
 def caption(spread_kind: str, last: int = 100) -> str:
-    return (f"Average evaluation return of each seed over its last epochs (metric \"last "
-            f"{last}\": the last {last} epochs, or all if fewer; \"last 8%\": the last "
+    return (f"Average evaluation return of each seed over its last epochs (metric last "
+            f"{last}: the last {last} epochs, or all if fewer; last 8%: the last "
             f"ceil(8% of the epochs), at most {last}; column epochs: how many were averaged), "
             f"mean over seeds ± {SPREAD_TEXT[spread_kind]}. FRG: the first epoch at which "
             "any seed's evaluation reached the goal; N+: none did in N epochs; blank: the env "
