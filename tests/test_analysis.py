@@ -168,7 +168,7 @@ def test_grouping_settings_and_variants(tmp_path):
     groups = {collect.setting_label(s): list(a) for s, a in study.groups().items()}
     assert groups == {
         "ovde/GridChaos-v0 explore_step=0.01": ["ovde_g [ovd_gradient=paper]"],
-        "ovde/GridChaos-v0 explore_step=0.05": ["dsac [ovd_gradient=paper]"],
+        "ovde/GridChaos-v0 explore_step=0.05": ["dsac"],   # OVD keys mean nothing to dsac
         "ovde/GridChaos-v0 explore_step=0.1": ["ovde_g [ovd_gradient=paper]",
                                                "ovde_g [ovd_gradient=pdf]",
                                                "ovde_q [ovd_gradient=paper]"]}
@@ -338,6 +338,22 @@ def test_curves_mean_and_spread_on_common_epochs(tmp_path):
     ((_, (c2,)),) = figures.curves(collect.load_study(tmp_path / "s"), smooth=2).items()
     # smoothed per seed first: a -> [0, 1, 3], b -> [2, 3, 5]; mean [1, 2, 4]
     assert c2.mean == pytest.approx([1.0, 2.0, 4.0])
+
+
+def test_curves_with_key_draws_its_values_as_lines(tmp_path):
+    root = tmp_path / "s"
+    for step, offset in ((0.01, 0.0), (0.1, 10.0)):
+        for seed in (0, 1):
+            write_run(root / f"g{step}_{seed}", [offset + seed] * 4, algo="ovde_g", seed=seed,
+                      **{"ovd.explore_step": step})
+    study = collect.load_study(root)
+    assert len(figures.curves(study, smooth=1)) == 2              # a panel per value
+    ((setting, lines),) = figures.curves(study, smooth=1, key="ovd.explore_step").items()
+    assert collect.setting_label(setting) == "ovde/GridChaos-v0"
+    assert [c.algorithm for c in lines] == ["ovde_g explore_step=0.01",
+                                            "ovde_g explore_step=0.1"]
+    # seeds 0 and 1 at offsets 0 and 10: means 0.5 and 10.5
+    assert [c.mean[0] for c in lines] == pytest.approx([0.5, 10.5])
 
 
 def test_sensitivity_numbers(tmp_path):

@@ -12,7 +12,8 @@ from ``algo``) and the keys that change how a run is executed but not what it co
 (``IGNORED_KEYS``). Of the keys that differ, ``env_id``, every ``env_kwargs.*`` key and every
 numeric key (a grid parameter such as ``ovd.explore_step``) define the setting; the others
 (strings and booleans such as ``ovd.ovd_gradient``) label a variant of the algorithm, e.g.
-``ovde_g [ovd_gradient=pdf]``. ``env_id`` and the ``env_kwargs.*`` keys are part of every
+``ovde_g [ovd_gradient=pdf]`` (an explorer's keys only on the algorithms with that explorer:
+plain ``dsac`` beside it). ``env_id`` and the ``env_kwargs.*`` keys are part of every
 setting's label even where all runs share them (``ovde/GridChaos-v0 noise=A``).
 """
 
@@ -99,9 +100,11 @@ class Study:
         return tuple((k, run.config.get(k)) for k in self.setting_keys if k not in ex)
 
     def algorithm_of(self, run: Run, exclude: Iterable[str] = ()) -> str:
+        """``algo`` plus the variant keys that apply to it (``ovd.*`` only for algorithms
+        with the OVD explorer, ``oac.*`` for OAC, ``rnd.*`` for RND)."""
         ex = set(exclude)
         extra = [f"{short_key(k)}={format_value(run.config.get(k))}"
-                 for k in self.variant_keys if k not in ex]
+                 for k in self.variant_keys if k not in ex and applies(k, run.algo)]
         return run.algo + (f" [{', '.join(extra)}]" if extra else "")
 
     def groups(self, exclude: Iterable[str] = ()
@@ -122,6 +125,17 @@ class Study:
                 a: sorted(algos[a], key=lambda r: _sort_key(r.seed))
                 for a in sorted(algos, key=lambda a: (_algo_rank(a.split(" ")[0]), a))}
         return ordered
+
+
+def applies(key: str, algo: str) -> bool:
+    """False for an explorer's settings (``ovd.*``, ``oac.*``, ``rnd.*``) on an algorithm
+    whose explorer is another one (``ovd.ovd_gradient`` means nothing to dsac)."""
+    from ovde.registry import ALGORITHMS
+
+    prefix = key.split(".", 1)[0]
+    if prefix not in ("ovd", "oac", "rnd") or algo not in ALGORITHMS:
+        return True
+    return ALGORITHMS[algo].explorer == prefix
 
 
 def short_key(key: str) -> str:

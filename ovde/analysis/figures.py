@@ -78,16 +78,31 @@ class Curve:
     seeds: int
 
 
-def curves(study: Study, smooth: int = 10, spread_kind: str = "std"
+def curves(study: Study, smooth: int = 10, spread_kind: str = "std", key: str | None = None
            ) -> dict[tuple[tuple[str, Any], ...], list[Curve]]:
     """``{setting: [Curve per algorithm]}``. Each seed's ``eval_return_mean`` is smoothed
     (``moving_average``), then cut to the shortest seed's epochs (so every point averages the
-    same seeds), and averaged across seeds; the x axis is the first seed's env steps."""
+    same seeds), and averaged across seeds; the x axis is the first seed's env steps.
+
+    ``key`` (e.g. ``ovd.explore_step``): its values become lines within one panel
+    (``ovde_g explore_step=0.1``) instead of separate settings (Fig. 4a-b style)."""
+    from ovde.analysis.collect import _sort_key
+
     check_choice("--spread", spread_kind, SPREADS)
+    if key is not None:
+        sensitivity_key(study, key)
     out = {}
-    for setting, algos in study.groups().items():
-        panel = []
+    for setting, algos in study.groups(exclude=[] if key is None else [key]).items():
+        lines: dict[str, list[Any]] = {}
         for algo, runs in algos.items():
+            if key is None:
+                lines[algo] = runs
+                continue
+            for v in sorted({r.config.get(key) for r in runs}, key=_sort_key):
+                lines[f"{algo} {short_key(key)}={format_value(v)}"] = [
+                    r for r in runs if r.config.get(key) == v]
+        panel = []
+        for algo, runs in lines.items():
             n = min(r.epochs for r in runs)
             stack = np.stack([moving_average(r.metrics["eval_return_mean"], smooth)[:n]
                               for r in runs])
@@ -98,9 +113,10 @@ def curves(study: Study, smooth: int = 10, spread_kind: str = "std"
 
 
 def plot_curves(study: Study, out_base: Path, smooth: int = 10,
-                spread_kind: str = "std") -> list[Path]:
-    """One panel per setting, one line per algorithm with a shaded spread; PNG and PDF."""
-    data = curves(study, smooth, spread_kind)
+                spread_kind: str = "std", key: str | None = None) -> list[Path]:
+    """One panel per setting, one line per algorithm (and value of ``key``) with a shaded
+    spread; PNG and PDF."""
+    data = curves(study, smooth, spread_kind, key)
     fig, axes = _figure(len(data))
     for ax, (setting, panel) in zip(axes, data.items(), strict=True):
         for i, c in enumerate(panel):
@@ -292,7 +308,7 @@ def plot(study: Study, kind: str, out_dir: Path, smooth: int = 10, key: str | No
     check_choice("--kind", kind, KINDS)
     base = Path(out_dir) / kind
     if kind == "curves":
-        return plot_curves(study, base, smooth, spread_kind)
+        return plot_curves(study, base, smooth, spread_kind, key)
     if kind == "sensitivity":
         return plot_sensitivity(study, base, key, metric, last, spread_kind)
     return plot_runtime(study, base, spread_kind)

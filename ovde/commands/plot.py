@@ -40,7 +40,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "(default: 10)")
     p.add_argument("--key", default=None, metavar="KEY",
                    help="sensitivity: the config key on the x axis, e.g. ovd.explore_step "
-                        "(default: the one key that differs across the runs' settings)")
+                        "(default: the one key that differs across the runs' settings); "
+                        "curves: draw its values as lines in one panel instead of one panel "
+                        "per value (default: none)")
     p.add_argument("--metric", default=None, metavar="M",
                    help="sensitivity: last100 or last8pct, as in ovde table (default: last100 "
                         "on GridChaos, last8pct on every other env)")
