@@ -334,7 +334,7 @@ def test_curves_mean_and_spread_on_common_epochs(tmp_path):
     # common epochs 1..3: mean [1, 3, 5]; each std sqrt((1^2 + 1^2) / 1) = sqrt(2)
     assert c.mean == pytest.approx([1.0, 3.0, 5.0])
     assert c.spread == pytest.approx([math.sqrt(2.0)] * 3)
-    assert c.env_steps == pytest.approx([100.0, 200.0, 300.0])
+    assert c.epochs == pytest.approx([1.0, 2.0, 3.0])
     ((_, (c2,)),) = figures.curves(collect.load_study(tmp_path / "s"), smooth=2).items()
     # smoothed per seed first: a -> [0, 1, 3], b -> [2, 3, 5]; mean [1, 2, 4]
     assert c2.mean == pytest.approx([1.0, 2.0, 4.0])

@@ -51,7 +51,7 @@ def _figure(n_panels: int, panel: tuple[float, float] = (5.0, 3.4)):  # type: ig
 
     cols = min(3, n_panels)
     rows = math.ceil(n_panels / cols)
-    fig = Figure(figsize=(panel[0] * cols, panel[1] * rows + 0.6), dpi=100)
+    fig = Figure(figsize=(max(6.0, panel[0] * cols), panel[1] * rows + 0.8), dpi=100)
     FigureCanvasAgg(fig)
     axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n_panels)]
     return fig, axes
@@ -72,17 +72,21 @@ class Curve:
     smoothed per-seed evaluation returns, on the epochs all seeds have finished."""
 
     algorithm: str
-    env_steps: np.ndarray
+    epochs: np.ndarray
+    """1, 2, ...: the x axis, as in the paper's figures."""
     mean: np.ndarray
     spread: np.ndarray
     seeds: int
+    steps_per_epoch: Any = None
+    """The runs' common ``steps_per_epoch`` (None if they differ)."""
 
 
 def curves(study: Study, smooth: int = 10, spread_kind: str = "std", key: str | None = None
            ) -> dict[tuple[tuple[str, Any], ...], list[Curve]]:
     """``{setting: [Curve per algorithm]}``. Each seed's ``eval_return_mean`` is smoothed
     (``moving_average``), then cut to the shortest seed's epochs (so every point averages the
-    same seeds), and averaged across seeds; the x axis is the first seed's env steps.
+    same seeds), and averaged across seeds; the x axis is the epoch, as in the paper's
+    figures.
 
     ``key`` (e.g. ``ovd.explore_step``): its values become lines within one panel
     (``ovde_g explore_step=0.1``) instead of separate settings (Fig. 4a-b style)."""
@@ -106,14 +110,20 @@ def curves(study: Study, smooth: int = 10, spread_kind: str = "std", key: str | 
             n = min(r.epochs for r in runs)
             stack = np.stack([moving_average(r.metrics["eval_return_mean"], smooth)[:n]
                               for r in runs])
-            panel.append(Curve(algo, runs[0].metrics["env_steps"][:n], stack.mean(axis=0),
-                               _spread_rows(stack, spread_kind), len(runs)))
+            panel.append(Curve(algo, runs[0].metrics["epoch"][:n], stack.mean(axis=0),
+                               _spread_rows(stack, spread_kind), len(runs),
+                               _common(r.config.get("steps_per_epoch") for r in runs)))
         out[setting] = panel
     return out
 
 
+def _common(values: Any) -> Any:
+    distinct = set(values)
+    return distinct.pop() if len(distinct) == 1 else None
+
+
 def plot_curves(study: Study, out_base: Path, smooth: int = 10,
-                spread_kind: str = "std", key: str | None = None) -> list[Path]:
+                spread_kind: str = "half-std", key: str | None = None) -> list[Path]:
     """One panel per setting, one line per algorithm (and value of ``key``) with a shaded
     spread; PNG and PDF."""
     data = curves(study, smooth, spread_kind, key)
@@ -121,19 +131,20 @@ def plot_curves(study: Study, out_base: Path, smooth: int = 10,
     for ax, (setting, panel) in zip(axes, data.items(), strict=True):
         for i, c in enumerate(panel):
             colour = f"C{i % 10}"
-            ax.plot(c.env_steps, c.mean, color=colour, lw=1.5,
+            ax.plot(c.epochs, c.mean, color=colour, lw=1.5,
                     label=f"{c.algorithm} ({c.seeds} seed{'s' if c.seeds != 1 else ''})")
             if np.any(np.isfinite(c.spread)):
-                ax.fill_between(c.env_steps, c.mean - c.spread, c.mean + c.spread,
+                ax.fill_between(c.epochs, c.mean - c.spread, c.mean + c.spread,
                                 color=colour, alpha=0.2, lw=0)
         ax.set_title(setting_label(setting), fontsize=10)
-        ax.set_xlabel("environment steps")
+        spe = _common(c.steps_per_epoch for c in panel)
+        ax.set_xlabel("epoch" + (f" ({spe} env steps each)" if spe is not None else ""))
         ax.set_ylabel("evaluation return")
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
     smoothing = "no smoothing" if smooth == 1 else f"moving average over {smooth} epochs"
-    fig.suptitle(f"Evaluation return: mean over seeds ± {spread_kind} ({smoothing})",
-                 fontsize=11)
+    fig.suptitle(f"Evaluation return\nmean over seeds ± {spread_kind}; {smoothing}",
+                 fontsize=10)
     return _save(fig, out_base)
 
 
@@ -202,7 +213,7 @@ def sensitivity(study: Study, key: str, metric: str | None = None, last: int = 1
 
 def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
                      metric: str | None = None, last: int = 100,
-                     spread_kind: str = "std") -> list[Path]:
+                     spread_kind: str = "half-std") -> list[Path]:
     """Final return against the grid parameter, error bars = the spread; PNG and PDF."""
     key = sensitivity_key(study, key)
     data = sensitivity(study, key, metric, last, spread_kind)
@@ -266,7 +277,7 @@ def runtimes(study: Study, spread_kind: str = "std"
     return out
 
 
-def plot_runtime(study: Study, out_base: Path, spread_kind: str = "std") -> list[Path]:
+def plot_runtime(study: Study, out_base: Path, spread_kind: str = "half-std") -> list[Path]:
     """Bars of wall time per env step relative to SAC, one panel per setting; PNG and PDF."""
     data = runtimes(study, spread_kind)
     fig, axes = _figure(len(data))
@@ -302,9 +313,11 @@ def plot_runtime(study: Study, out_base: Path, spread_kind: str = "std") -> list
 
 
 def plot(study: Study, kind: str, out_dir: Path, smooth: int = 10, key: str | None = None,
-         metric: str | None = None, last: int = 100, spread_kind: str = "std"
+         metric: str | None = None, last: int = 100, spread_kind: str = "half-std"
          ) -> list[Path]:
-    """Draw one ``kind`` of figure into ``out_dir/<kind>.png`` and ``.pdf``."""
+    """Draw one ``kind`` of figure into ``out_dir/<kind>.png`` and ``.pdf``. The spread
+    defaults to half a standard deviation, as the paper's figure captions say (Figs. 4, 6,
+    8-11); the tables default to a full one."""
     check_choice("--kind", kind, KINDS)
     base = Path(out_dir) / kind
     if kind == "curves":

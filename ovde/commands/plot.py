@@ -49,8 +49,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--last", type=int, default=100, metavar="N",
                    help="sensitivity: the window of last100 and the cap of last8pct "
                         "(default: 100)")
-    p.add_argument("--spread", default="std", metavar="S",
-                   help="shading and error bars: std (ddof=1), half-std or sem (default: std)")
+    p.add_argument("--spread", default="half-std", metavar="S",
+                   help="shading and error bars: std (sample standard deviation, ddof=1), "
+                        "half-std (half of it, as the paper's figure captions say) or sem "
+                        "(default: half-std)")
 
 
 def main(args: argparse.Namespace) -> int:
