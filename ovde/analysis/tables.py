@@ -419,10 +419,11 @@ def iqm_csv(rows: Sequence[IQMRow]) -> str:
 
 
 def pi_caption(reps: int, seed: int) -> str:
-    return (f"Probability of improvement P(X > Y) (+ half of P(X = Y)) of algorithm X over "
-            f"Y in each setting, over one seed of each (Mann-Whitney U / (n_X n_Y); rliable), "
-            f"with its {CONFIDENCE:.0%} stratified-bootstrap interval ({reps} replications, "
-            f"seed {seed}); P(Y > X) = 1 - P(X > Y).")
+    return (f"Probability of improvement P(X > Y): the probability that a random seed of X "
+            f"ends above a random seed of Y in the same setting, ties counting half "
+            f"(Mann-Whitney U / (n_X n_Y); rliable), with its {CONFIDENCE:.0%} "
+            f"stratified-bootstrap interval ({reps} replications, seed {seed}); "
+            f"P(Y > X) = 1 - P(X > Y).")
 
 
 def pi_markdown(rows: Sequence[PIRow], reps: int, seed: int) -> str:
