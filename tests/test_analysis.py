@@ -174,6 +174,18 @@ def test_grouping_settings_and_variants(tmp_path):
                                                "ovde_q [ovd_gradient=paper]"]}
 
 
+def test_variant_key_that_does_not_apply_still_separates_runs(tmp_path):
+    # a grid over ovd.ovd_gradient that also ran dsac once per value: two dsac runs of seed 0
+    for grad in ("paper", "pdf"):
+        write_run(tmp_path / "s" / f"dsac_{grad}", [1.0], **{"ovd.ovd_gradient": grad})
+        write_run(tmp_path / "s" / f"g_{grad}", [2.0], algo="ovde_g",
+                  **{"ovd.ovd_gradient": grad})
+    write_run(tmp_path / "s" / "doac", [3.0], algo="doac")
+    (algos,) = collect.load_study(tmp_path / "s").groups().values()
+    assert list(algos) == ["dsac [ovd_gradient=paper]", "dsac [ovd_gradient=pdf]", "doac",
+                           "ovde_g [ovd_gradient=paper]", "ovde_g [ovd_gradient=pdf]"]
+
+
 def test_duplicate_run_is_an_error(tmp_path, capsys):
     write_run(tmp_path / "s" / "a", [1.0])
     write_run(tmp_path / "s" / "b", [1.0])

@@ -94,6 +94,8 @@ class Study:
     """Keys that label a variant of an algorithm (strings, booleans), sorted."""
     skipped: tuple[Path, ...] = field(default=())
     """Run directories without a finished epoch (metrics.csv has only its header)."""
+    varies_within: frozenset[tuple[str, str]] = field(default=frozenset())
+    """(algo, variant key) pairs whose key takes several values among that algo's runs."""
 
     def setting_of(self, run: Run, exclude: Iterable[str] = ()) -> tuple[tuple[str, Any], ...]:
         ex = set(exclude)
@@ -101,10 +103,14 @@ class Study:
 
     def algorithm_of(self, run: Run, exclude: Iterable[str] = ()) -> str:
         """``algo`` plus the variant keys that apply to it (``ovd.*`` only for algorithms
-        with the OVD explorer, ``oac.*`` for OAC, ``rnd.*`` for RND)."""
+        with the OVD explorer, ``oac.*`` for OAC, ``rnd.*`` for RND), and those that do not
+        apply but still differ among its runs (a grid over ``ovd.ovd_gradient`` that also
+        ran dsac twice per seed: ``dsac [ovd_gradient=pdf]``, so no two runs merge)."""
         ex = set(exclude)
         extra = [f"{short_key(k)}={format_value(run.config.get(k))}"
-                 for k in self.variant_keys if k not in ex and applies(k, run.algo)]
+                 for k in self.variant_keys
+                 if k not in ex and (applies(k, run.algo)
+                                     or (run.algo, k) in self.varies_within)]
         return run.algo + (f" [{', '.join(extra)}]" if extra else "")
 
     def groups(self, exclude: Iterable[str] = ()
@@ -344,7 +350,10 @@ def describe(runs: Sequence[Run], skipped: Sequence[Path] = ()) -> Study:
         else:
             variant.append(k)
     setting.sort(key=lambda k: (k != "env_id", not k.startswith("env_kwargs."), k))
-    return Study(tuple(runs), tuple(setting), tuple(variant), tuple(skipped))
+    within = frozenset(
+        (algo, k) for algo in {r.algo for r in runs} for k in variant
+        if len({_hashable(r.config.get(k)) for r in runs if r.algo == algo}) > 1)
+    return Study(tuple(runs), tuple(setting), tuple(variant), tuple(skipped), within)
 
 
 def config_keys(study: Study) -> list[str]:
