@@ -19,7 +19,7 @@ from ovde.config import ConfigError
 EXIT_BAD_INPUT = 2
 EXIT_NONFINITE = 3
 
-COMMANDS: tuple[str, ...] = ("train",)
+COMMANDS: tuple[str, ...] = ("train", "table", "plot")
 """The subcommands, each the module ``ovde.commands.<name>``."""
 
 
