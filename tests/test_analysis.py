@@ -31,7 +31,7 @@ def write_run(path: Path, returns, *, algo="dsac", seed=0, env_id=GC, env_kwargs
     settings applied) and metrics.csv with ``returns`` as eval_return_mean per epoch."""
     cfg = Config(algo=algo, env_id=env_id, env_kwargs=dict(env_kwargs or {}), seed=seed,
                  steps_per_epoch=steps_per_epoch)
-    defining = {f"ovd.{k}": v for k, v in ALGORITHMS[algo].ovd_overrides}
+    defining = dict(ALGORITHMS[algo].overrides)
     cfg = cfg.with_overrides({**defining, **overrides})
     path.mkdir(parents=True)
     (path / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))

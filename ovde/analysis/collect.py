@@ -309,7 +309,8 @@ def load_study(root: str | Path) -> Study:
     Runs without a finished epoch are left out (``Study.skipped``); ConfigError if no run has
     one, or if two runs share setting, algorithm and seed (a sweep holds each run once).
     """
-    runs, skipped = [], []
+    runs: list[Run] = []
+    skipped: list[Run] = []
     for d in find_run_dirs(root):
         run = read_run(d)
         (runs if run.epochs > 0 else skipped).append(run)
@@ -333,7 +334,7 @@ def describe(runs: Sequence[Run], skipped: Sequence[Path] = ()) -> Study:
     (the rule is in the module docstring)."""
     from ovde.registry import ALGORITHMS
 
-    defined = {f"ovd.{k}" for spec in ALGORITHMS.values() for k, _ in spec.ovd_overrides}
+    defined = {k for spec in ALGORITHMS.values() for k, _ in spec.overrides}
     keys = sorted(set().union(*(r.config.keys() for r in runs)))
     setting, variant = [], []
     for k in keys:

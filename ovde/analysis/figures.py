@@ -197,9 +197,9 @@ def sensitivity(study: Study, key: str, metric: str | None = None, last: int = 1
                 panels.setdefault(setting, {}).setdefault(algo, {}).setdefault(
                     r.config.get(key), []).append(score)
     out = {}
-    for setting, algos in panels.items():
+    for setting, by_algo in panels.items():
         lines = []
-        for algo, by_x in algos.items():
+        for algo, by_x in by_algo.items():
             xs = tuple(sorted(by_x, key=_sort_key))
             lines.append(SensitivityLine(
                 algo, xs,

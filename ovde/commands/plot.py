@@ -66,7 +66,7 @@ def main(args: argparse.Namespace) -> int:
         from ovde.config import ConfigError
 
         raise ConfigError(f"--last {args.last}: must be >= 1")
-    figures.moving_average([], args.smooth)  # checks --smooth before anything is read
+    figures.moving_average([], args.smooth)  # type: ignore[arg-type]  # checks --smooth before anything is read
     study = collect.load_study(args.sweep)
     out = Path(args.out) if args.out is not None else Path(args.sweep) / "figures"
     if out.exists() and not out.is_dir():
