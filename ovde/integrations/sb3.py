@@ -93,7 +93,7 @@ def explorer_config(explorer: str, config: OVDConfig | OACConfig | dict[str, Any
         config = cls(**kwargs)
     elif not isinstance(config, cls):
         raise ValueError(f"explorer_config={type(config).__name__}: explorer={explorer!r} "
-                         f"takes a {cls.__name__} or a dict of its fields")
+                         f"takes an {cls.__name__} or a dict of its fields")
     config.validate()
     return config
 
