@@ -6,6 +6,7 @@ explorer's diagnostics through SB3's logger."""
 from __future__ import annotations
 
 import csv
+import re
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ from stable_baselines3.common.logger import configure  # noqa: E402
 
 from ovde.integrations.sb3 import LOG_PREFIX, OACSAC, OVDTQC, explorer_config  # noqa: E402
 
+ROOT = Path(__file__).resolve().parent.parent
 SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2_000, "seed": 0,
          "device": "cpu"}
 TQC_NETS = {"net_arch": [32, 32], "n_quantiles": 5}
@@ -293,3 +295,22 @@ def test_sac_refuses_ovd_and_config_dicts_take_ints_for_floats() -> None:
     # explore_step = 0 lifts the explorer-only requirements: it is TQC.
     OVDTQC("MlpPolicy", env, use_sde=True, explorer_config={"explore_step": 0.0}, **SMALL)
     env.close()
+
+
+# -- the docs ----------------------------------------------------------------------------------
+def test_docs_gridchaos_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    text = (ROOT / "docs" / "sb3.md").read_text()
+    section = text.split("## Example: GridChaos", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
+    for old, new in [("TOTAL_STEPS = 125_000", "TOTAL_STEPS = 300"),  # the CI-sized run
+                     ("learning_starts=1_000", "learning_starts=100"),
+                     ("batch_size=256", "batch_size=32"),
+                     ('"n_critics": 2}', '"n_critics": 2, "net_arch": [32, 32]}')]:
+        assert old in code, old
+        code = code.replace(old, new)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(code, "docs/sb3.md", "exec"), namespace)
+    assert (tmp_path / "ovdtqc_gridchaos.zip").exists()
+    assert namespace["loaded"].explorer_config == OVDConfig(explore_step=0.05, z_pi="gaussian")
+    assert namespace["model"]._n_updates > 0 and np.isfinite(namespace["mean_return"])
