@@ -20,7 +20,8 @@ round's ``tqc`` time and the JSON gives the median ratio and its min..max over t
   SB3's ``predict`` for TQC; actor, explorer, eps, diagnostics for OVDTQC) at ``--n-envs``
   observations taken from a random rollout, ``--calls`` calls per round;
 * ``in_loop``: ``model.learn(--steps, reset_num_timesteps=False)`` with learning_starts passed
-  and train_freq = gradient_steps = 1: collection plus one TQC update per env step, one env.
+  and train_freq = gradient_steps = 1: collection plus one TQC update per env step, one env,
+  ``--loop-rounds`` rounds.
 
 torch runs on ``--threads`` threads (1 by default: the machine is shared). Results:
 benchmarks/results/sb3_acting.json.
@@ -104,20 +105,35 @@ def summarise(rounds: dict[str, list[float]]) -> dict[str, Any]:
     return out
 
 
+def markdown(result: dict[str, Any]) -> str:
+    """The table docs/sb3.md quotes: median ms and median ratio to TQC (min..max over rounds)."""
+    lines = ["| measurement | " + " | ".join(VARIANTS) + " |",
+             "|---|" + "---|" * len(VARIANTS)]
+    rows = [(f"`_sample_action`, {k}", v) for k, v in result["acting"].items()]
+    rows.append(("env step + 1 update (in loop)", result["in_loop"]))
+    for name, stats in rows:
+        cells = [f"{s['ms_median']:.2f} ms, x{s['ratio_to_tqc_median']:.2f} "
+                 f"({s['ratio_to_tqc_min']:.2f}..{s['ratio_to_tqc_max']:.2f})"
+                 for s in (stats[v] for v in VARIANTS)]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--env", default="ovde/NoisyHopper-v0")
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--calls", type=int, default=200)
     p.add_argument("--n-envs", type=int, nargs="+", default=[1, 4])
-    p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--steps", type=int, default=25, help="env steps per in-loop round")
+    p.add_argument("--loop-rounds", type=int, default=12)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="2 rounds of a few calls (smoke)")
     p.add_argument("--out", type=Path, default=RESULTS)
     args = p.parse_args()
     if args.quick:
-        args.rounds, args.calls, args.steps = 2, 20, 10
+        args.rounds, args.calls, args.steps, args.loop_rounds = 2, 20, 10, 2
     torch.set_num_threads(args.threads)
 
     import sb3_contrib
@@ -128,6 +144,7 @@ def main() -> None:
     result: dict[str, Any] = {
         "time": time.strftime("%Y-%m-%d %H:%M"), "env": args.env, "threads": args.threads,
         "rounds": args.rounds, "calls": args.calls, "steps": args.steps,
+        "loop_rounds": args.loop_rounds,
         "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
         "sb3_contrib": sb3_contrib.__version__, "python": platform.python_version(),
         "machine": platform.machine(), "acting": {}, "in_loop": {},
@@ -156,7 +173,7 @@ def main() -> None:
         model.learn(total_timesteps=model.learning_starts + 20)  # warm-up past learning_starts
         env_models[v] = model
     rounds = {v: [] for v in VARIANTS}
-    for _ in range(args.rounds):
+    for _ in range(args.loop_rounds):
         for v in VARIANTS:
             t0 = time.perf_counter()
             env_models[v].learn(total_timesteps=args.steps, reset_num_timesteps=False)
@@ -165,6 +182,7 @@ def main() -> None:
     print("in loop (ms per env step incl. one update):",
           {v: round(s["ms_median"], 2) for v, s in result["in_loop"].items()})
 
+    print(markdown(result))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -26,7 +26,7 @@ from stable_baselines3 import SAC  # noqa: E402
 from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.logger import configure  # noqa: E402
 
-from ovde.integrations.sb3 import LOG_PREFIX, OACSAC, OVDTQC, explorer_config  # noqa: E402
+from ovde.integrations.sb3 import LOG_PREFIX, OACSAC, OVDTQC, build_explorer_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = {"learning_starts": 40, "batch_size": 32, "buffer_size": 2_000, "seed": 0,
@@ -289,9 +289,9 @@ def test_sac_refuses_ovd_and_config_dicts_take_ints_for_floats() -> None:
     env = _vec("ovde/GridChaos-v0", 1)
     with pytest.raises(ValueError, match=r"explorer='ovd': OACSAC accepts oac"):
         OACSAC("MlpPolicy", env, explorer="ovd", **SMALL)
-    assert explorer_config("ovd", {"explore_step": 1}) == OVDConfig(explore_step=1.0)
+    assert build_explorer_config("ovd", {"explore_step": 1}) == OVDConfig(explore_step=1.0)
     with pytest.raises(ConfigError, match="oac.delta"):
-        explorer_config("oac", {"delta": -1.0})
+        build_explorer_config("oac", {"delta": -1.0})
     # explore_step = 0 lifts the explorer-only requirements: it is TQC.
     OVDTQC("MlpPolicy", env, use_sde=True, explorer_config={"explore_step": 0.0}, **SMALL)
     env.close()

@@ -65,8 +65,9 @@ _SEED_STREAM = 0x0DE5B3
 generator: a stream of its own, not the global torch stream that SB3 seeds with ``seed``."""
 
 
-def explorer_config(explorer: str, config: OVDConfig | OACConfig | dict[str, Any] | None
-                    ) -> OVDConfig | OACConfig:
+def build_explorer_config(explorer: str,
+                          config: OVDConfig | OACConfig | dict[str, Any] | None
+                          ) -> OVDConfig | OACConfig:
     """The validated config of ``explorer``: the object itself, its defaults for None, or a
     dict of its fields (ints accepted for floats). One-line ValueError otherwise."""
     if explorer not in EXPLORER_CONFIGS:
@@ -125,7 +126,7 @@ class BehaviourPolicyMixin:
             raise ValueError(f"explorer={explorer!r}: {type(self).__name__} accepts "
                              f"{', '.join(self.explorer_names)}")
         self.explorer = explorer
-        self.explorer_kwargs = dataclasses.asdict(explorer_config(explorer, config))
+        self.explorer_kwargs = dataclasses.asdict(build_explorer_config(explorer, config))
 
     # -- the explorer ---------------------------------------------------------------------
     @property
@@ -220,7 +221,7 @@ class BehaviourPolicyMixin:
             self.logger.record_mean(LOG_PREFIX + key, value)
 
     def _setup_model(self) -> None:
-        self._explorer_config = explorer_config(self.explorer, self.explorer_kwargs)
+        self._explorer_config = build_explorer_config(self.explorer, self.explorer_kwargs)
         self._behaviour_generator = torch.Generator(device=self.device)
         self._seed_behaviour_generator(self.seed)
         super()._setup_model()  # type: ignore[misc]  # calls set_random_seed(self.seed)
@@ -340,4 +341,4 @@ class OACSAC(BehaviourPolicyMixin, SAC):
 
 
 __all__ = ["EXPLORER_CONFIGS", "LOG_PREFIX", "BehaviourPolicyMixin", "OACSAC", "OVDTQC",
-           "explorer_config"]
+           "build_explorer_config"]
