@@ -87,6 +87,11 @@ def test_learn_on_two_envs_then_save_load_predicts_the_same(env_id: str, explore
     np.testing.assert_array_equal(b0, b1)
     assert torch.equal(out0.mean, out1.mean)
     assert env.action_space.contains(b0[0].astype(env.action_space.dtype))
+    # The loaded model trains on, acting with pi_E at once (learning_starts is long past).
+    n_updates = loaded._n_updates
+    loaded.learn(total_timesteps=20, reset_num_timesteps=False)
+    assert loaded.num_timesteps == 320 and loaded._n_updates == n_updates + 10
+    assert LOG_PREFIX + "shift_norm" in loaded.logger.name_to_value
     env.close()
 
 
@@ -314,3 +319,25 @@ def test_docs_gridchaos_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert (tmp_path / "ovdtqc_gridchaos.zip").exists()
     assert namespace["loaded"].explorer_config == OVDConfig(explore_step=0.05, z_pi="gaussian")
     assert namespace["model"]._n_updates > 0 and np.isfinite(namespace["mean_return"])
+
+
+def test_docs_noisy_mujoco_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("mujoco")
+    pytest.importorskip("tensorboard")
+    text = (ROOT / "docs" / "sb3.md").read_text()
+    section = text.split("## Example: a noisy MuJoCo task", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
+    for old, new in [("total_timesteps=125_000", "total_timesteps=150"),  # the CI-sized run
+                     ("eval_freq=1_000", "eval_freq=100"),
+                     ("n_eval_episodes=5", "n_eval_episodes=1"),
+                     ("learning_starts=1_000", "learning_starts=100"),
+                     ('policy_kwargs={"n_quantiles": 20}',
+                      'policy_kwargs={"n_quantiles": 20, "net_arch": [32, 32]}, batch_size=32')]:
+        assert old in code, old
+        code = code.replace(old, new)
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(code, "docs/sb3.md", "exec"), namespace)
+    assert namespace["model"].explorer == "oac"  # the loop's last run, DOAC
+    runs = sorted(p.name for p in (tmp_path / "runs" / "sb3").iterdir())
+    assert runs == ["doac_1", "ovde_q_1"], runs  # one TensorBoard run each
