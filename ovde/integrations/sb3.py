@@ -296,7 +296,8 @@ class OVDTQC(BehaviourPolicyMixin, TQC):
     def __init__(self, policy: Any, env: Any, *args: Any, explorer: str = "ovd",
                  explorer_config: OVDConfig | OACConfig | dict[str, Any] | None = None,
                  _init_setup_model: bool = True, **kwargs: Any) -> None:
-        super().__init__(policy, env, *args, _init_setup_model=False, **kwargs)
+        super().__init__(policy, env, *args, _init_setup_model=False,  # type: ignore[misc]
+                         **kwargs)
         self._init_explorer(explorer, explorer_config)
         if _init_setup_model:
             self._setup_model()
@@ -326,7 +327,8 @@ class OACSAC(BehaviourPolicyMixin, SAC):
     def __init__(self, policy: Any, env: Any, *args: Any, explorer: str = "oac",
                  explorer_config: OACConfig | dict[str, Any] | None = None,
                  _init_setup_model: bool = True, **kwargs: Any) -> None:
-        super().__init__(policy, env, *args, _init_setup_model=False, **kwargs)
+        super().__init__(policy, env, *args, _init_setup_model=False,  # type: ignore[misc]
+                         **kwargs)
         self._init_explorer(explorer, explorer_config)
         if _init_setup_model:
             self._setup_model()
