@@ -1,77 +1,82 @@
-"""How hard is each GridChaos noise preset for a hand-written closed-loop controller?
+"""How hard is each GridChaos noise preset, under each noise model, for a map-aware controller?
 
-An upper-bound-style reference for learning curves: it knows the map and steers by waypoints
-(below the gate, up through it, to the goal), taking shorter steps where precision matters.
-It is not tuned per preset and it is not an ovde algorithm. Also reports uniformly random
-actions. Writes benchmarks/results/gridchaos_difficulty.json.
+An upper-bound-style reference for learning curves: the fraction of episodes that reach the
+goal for :class:`ovde.envs.grid_chaos_oracle.GateCreepOracle` (knows the map, closed loop,
+steps limited by its clearance to the walls, so it creeps through the gate; the same for every
+preset) and for uniformly random actions, for the presets S and A-J of Tables 5 and 6. Not an
+ovde algorithm. Each (model, preset, policy) runs ``--episodes`` episodes on one env seeded
+``--seed`` at the first reset (the random policy's actions come from its own generator, seeded
+the same). Writes benchmarks/results/gridchaos_difficulty.json; with one ``--noise-model``
+only that model's entry is replaced.
 
-    .venv/bin/python benchmarks/gridchaos_difficulty.py [--episodes 500]
+    .venv/bin/python benchmarks/gridchaos_difficulty.py                      # both models, 500
+    .venv/bin/python benchmarks/gridchaos_difficulty.py --noise-model mapped --episodes 200
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
+import time
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import ovde  # noqa: F401  (registers the envs)
-from ovde.envs.grid_chaos import NOISE_PRESETS
+from ovde.envs.grid_chaos import NOISE_MODELS, NOISE_PRESETS
+from ovde.envs.grid_chaos_oracle import GateCreepOracle
+
+OUT = Path(__file__).parent / "results" / "gridchaos_difficulty.json"
 
 
-def controller(env, obs: np.ndarray) -> np.ndarray:
-    """Waypoint steering in [-1, 1]^2 action units (angle / pi, distance mapped to [-1, 1])."""
-    e = env.unwrapped
-    x, y = float(obs[0]), float(obs[1])
-    below_gate = (e.gate_x, e.chamber_floor_y - 0.08)
-    if y < e.chamber_floor_y - 0.06:
-        tx, ty = below_gate
-        if abs(x - tx) < 0.01 and abs(y - ty) < 0.03:  # aligned: go up through the gate
-            tx, ty = e.gate_x, e.goal[1]
-    else:
-        tx, ty = e.gate_x if y < e.chamber_floor_y + 0.06 else e.goal[0], e.goal[1]
-    dx, dy = tx - x, ty - y
-    dist = math.hypot(dx, dy)
-    near_gate = abs(y - e.chamber_floor_y) < 0.12 and abs(x - e.gate_x) < 0.1
-    step = min(dist, 0.03 if near_gate and abs(dx) > 0.005 else e.max_move)
-    angle = math.atan2(dy, dx)
-    return np.array([angle / math.pi, 2.0 * step / e.max_move - 1.0], dtype=np.float32)
-
-
-def success_rate(noise: str, episodes: int, policy: str, seed: int = 0) -> float:
-    env = gym.make("ovde/GridChaos-v0", noise=noise)
+def success_rate(noise: str, noise_model: str, episodes: int, policy: str,
+                 seed: int = 0) -> tuple[float, float]:
+    """(Fraction of episodes that reach the goal, fraction that end stuck on a wall)."""
+    env = gym.make("ovde/GridChaos-v0", noise=noise, noise_model=noise_model)
+    oracle = GateCreepOracle(env)
     rng = np.random.default_rng(seed)
-    hits = 0
+    hits = stuck = 0
     obs, _ = env.reset(seed=seed)
     for _ in range(episodes):
-        done = False
-        while not done:
-            action = (controller(env, obs) if policy == "controller"
-                      else rng.uniform(-1, 1, 2).astype(np.float32))
-            obs, r, term, trunc, info = env.step(action)
-            done = term or trunc
+        while True:
+            action = (oracle(obs) if policy == "oracle"
+                      else rng.uniform(-1.0, 1.0, 2).astype(np.float32))
+            obs, _, term, trunc, info = env.step(action)
+            if term or trunc:
+                break
         hits += bool(info["reached_goal"])
+        stuck += bool(info["stuck"])
         obs, _ = env.reset()
-    return hits / episodes
+    return hits / episodes, stuck / episodes
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--noise-model", choices=[*NOISE_MODELS, "both"], default="both")
     args = ap.parse_args()
-    rows = {}
-    for name in NOISE_PRESETS:
-        rows[name] = {"variances": NOISE_PRESETS[name],
-                      "controller": success_rate(name, args.episodes, "controller"),
-                      "random": success_rate(name, args.episodes, "random")}
-        print(f"{name}: variances {NOISE_PRESETS[name]}  controller "
-              f"{rows[name]['controller']:.3f}  random {rows[name]['random']:.3f}")
-    out = Path(__file__).parent / "results" / "gridchaos_difficulty.json"
-    out.write_text(json.dumps({"episodes": args.episodes, "presets": rows}, indent=2))
-    print(f"wrote {out}")
+    models = list(NOISE_MODELS) if args.noise_model == "both" else [args.noise_model]
+    data = json.loads(OUT.read_text()) if OUT.exists() else {}
+    if "models" not in data:  # the file's layout before the noise models
+        data = {"models": {}}
+    for model in models:
+        t0 = time.perf_counter()
+        rows = {}
+        for name, variances in NOISE_PRESETS.items():
+            oracle, oracle_stuck = success_rate(name, model, args.episodes, "oracle", args.seed)
+            rand, _ = success_rate(name, model, args.episodes, "random", args.seed)
+            rows[name] = {"variances": list(variances), "oracle": oracle,
+                          "oracle_stuck": oracle_stuck, "random": rand}
+            print(f"{model} {name}: variances {variances}  oracle {oracle:.3f} "
+                  f"(stuck {oracle_stuck:.3f})  random {rand:.3f}", flush=True)
+        data["models"][model] = {"episodes": args.episodes, "seed": args.seed,
+                                 "wall_s": round(time.perf_counter() - t0, 1), "presets": rows}
+    data["command"] = ("benchmarks/gridchaos_difficulty.py --noise-model <model> "
+                       "--episodes <episodes> --seed <seed>, per entry of models")
+    OUT.write_text(json.dumps(data, indent=2) + "\n")
+    print(f"wrote {OUT}")
 
 
 if __name__ == "__main__":

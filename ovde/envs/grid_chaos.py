@@ -7,12 +7,28 @@ The map is the square [-1, 1]^2 with the origin at its centre. An isosceles tria
 height, apex pointing up, never rotating) is the agent; its position, and the observation, is
 the midpoint of its altitude (Appendix D.1), which is also the centre of the square the
 triangle is cut from. An action ``(a0, a1)`` in [-1, 1]^2 is a move: ``a0`` maps to an angle
-``pi * a0`` in [-pi, pi] and ``a1`` to a distance ``max_move * (a1 + 1) / 2`` in
-[0, max_move] (Table 2). Before the mapping, Gaussian noise with the variance of the quadrant
-the agent is in is added to both action components (Appendix D.1: "we add Gaussian noise to
-the action"; Table 2 states the variances next to the [-1, 1] action rows, so they are in
-action units). The noisy angle needs no clipping (an angle is periodic); the noisy distance
-component is clipped to [-1, 1], i.e. the distance to [0, max_move].
+``pi * a0`` in [-pi, pi] and ``a1`` to a distance in Table 2's ``[0, MAX_STEP]``, ``MAX_STEP *
+(a1 + 1) / 2`` units with ``MAX_STEP = 100`` (Section 5.2), which is ``max_move * (a1 + 1) / 2``
+in map units: one unit is ``max_move / 100`` (Table 2).
+
+Gaussian noise with the variance ``v`` of the quadrant the agent is in is added "to the action"
+(Appendix D.1). Two readings, the ``noise_model`` argument:
+
+- ``"mapped"`` (the default): the noise is added to the mapped action, the movement angle and
+  distance of Section 5.2. The angle gets ``N(0, v)`` in radians; the distance gets ``N(0, v)``
+  in ``[0, MAX_STEP]`` units, i.e. a standard deviation of ``sqrt(v) * max_move / 100`` in map
+  units, and is clipped to ``[0, max_move]``.
+- ``"raw"``: the noise is added to ``a0`` and ``a1`` before the mapping, in action units (Table
+  2 lists the variances next to the [-1, 1] action rows); the noisy ``a1`` is clipped to
+  [-1, 1], i.e. the distance to [0, max_move]. The angle is then ``pi * (a0 + N(0, v))``: a
+  standard deviation of ``pi * sqrt(v)`` radians, and the distance's is ``sqrt(v) * max_move /
+  2`` map units, fifty times the mapped one.
+
+The noisy angle needs no clipping in either model (an angle is periodic). Both models draw the
+same two standard normals per step, and with zero variance both give exactly the noiseless
+move. ``info["action_noise"]`` is the drawn pair before clipping: (radians, MAX_STEP units)
+under ``"mapped"``, action units under ``"raw"``. docs/envs.md gives the reasons for the
+default and the difficulty of each preset under each model.
 
 Walls (black lines in Figure 5) are line segments; the map's border is a wall too. The
 triangle sticks to a wall it touches ("adsorbed once hits the wall", Appendix D.1): if the
@@ -73,6 +89,12 @@ NOISE_PRESETS: dict[str, tuple[float, float, float, float]] = {
 }
 """Per-quadrant variances of the Gaussian action noise, by the paper's row names."""
 
+NOISE_MODELS: tuple[str, ...] = ("mapped", "raw")
+"""Where the noise is added: to the mapped angle and distance, or to the raw a0, a1."""
+
+MAX_STEP_UNITS = 100.0
+"""The top of Table 2's distance range ``[0, MAX_STEP]``, MAX_STEP = 100 (Section 5.2)."""
+
 
 def resolve_noise(noise: str | Sequence[float]) -> tuple[float, float, float, float]:
     """Four quadrant variances from a preset name (Tables 5, 6) or a sequence of four."""
@@ -131,6 +153,9 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
     Args:
         noise: four variances of the Gaussian action noise in quadrants 1-4, or a preset name
             of Tables 5 and 6 ("S", the paper's standard setting, and "A"-"J").
+        noise_model: ``"mapped"`` (noise on the movement angle, in radians, and distance, in
+            Table 2's [0, MAX_STEP] units) or ``"raw"`` (noise on a0, a1 before the mapping);
+            see the module docstring.
         max_steps: episode length before truncation (the paper's MAX_STEP, 100).
         max_move: the longest move, the distance that ``a1 = 1`` maps to.
         agent_base: the triangle's base, equal to its height (Appendix D.1).
@@ -157,6 +182,7 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
     def __init__(
         self,
         noise: str | Sequence[float] = "S",
+        noise_model: str = "mapped",
         max_steps: int = 100,
         max_move: float = 0.2,
         agent_base: float = 0.1,
@@ -177,10 +203,16 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if max_steps < 1 or max_move <= 0.0 or agent_base <= 0.0 or gate_ratio < 0.0:
             raise ValueError("max_steps >= 1, max_move > 0, agent_base > 0, gate_ratio >= 0")
+        if noise_model not in NOISE_MODELS:
+            raise ValueError(f"noise_model must be one of {list(NOISE_MODELS)}, "
+                             f"got {noise_model!r}")
+        self.noise_model = noise_model
+        self._mapped = noise_model == "mapped"
         self.noise_variances = resolve_noise(noise)
         self._noise_std = (0.0,) + tuple(math.sqrt(v) for v in self.noise_variances)
         self.max_steps = int(max_steps)
         self.max_move = float(max_move)
+        self._unit = self.max_move / MAX_STEP_UNITS
         self.agent_base = float(agent_base)
         self._half = 0.5 * self.agent_base
         self.start_low = (float(start_low[0]), float(start_low[1]))
@@ -326,11 +358,19 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
         n0 *= std
         n1 *= std
         if not self._stuck:
-            b = a1 + n1
-            b = -1.0 if b < -1.0 else (1.0 if b > 1.0 else b)
-            dist = self.max_move * 0.5 * (b + 1.0)
-            if dist > 0.0:
+            if self._mapped:
+                # Noise on the mapped action: the angle in radians, the distance in
+                # [0, MAX_STEP] units (max_move / MAX_STEP_UNITS map units each).
+                dist = self.max_move * 0.5 * (a1 + 1.0) + n1 * self._unit
+                dist = 0.0 if dist < 0.0 else (self.max_move if dist > self.max_move else dist)
+                angle = math.pi * a0 + n0
+            else:
+                # Noise on the raw action, before the mapping.
+                b = a1 + n1
+                b = -1.0 if b < -1.0 else (1.0 if b > 1.0 else b)
+                dist = self.max_move * 0.5 * (b + 1.0)
                 angle = math.pi * (a0 + n0)
+            if dist > 0.0:
                 dx = dist * math.cos(angle)
                 dy = dist * math.sin(angle)
                 t = self._sweep(x, y, dx, dy)
@@ -353,6 +393,11 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
     def position(self) -> tuple[float, float]:
         """The reference point (x, y) in float64 (the observation is its float32 copy)."""
         return self._x, self._y
+
+    @property
+    def vertices(self) -> tuple[tuple[float, float], ...]:
+        """The triangle's vertices relative to the reference point: base left, base right, apex."""
+        return self._verts
 
     @property
     def stuck(self) -> bool:
