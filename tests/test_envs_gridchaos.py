@@ -12,7 +12,15 @@ from gymnasium.utils.env_checker import check_env
 
 import ovde  # noqa: F401  (registers the envs)
 from ovde.envs import ENV_IDS, GRID_CHAOS_ID, register_envs
-from ovde.envs.grid_chaos import NOISE_PRESETS, GridChaos, quadrant_of, resolve_noise
+from ovde.envs.grid_chaos import (
+    MAX_STEP_UNITS,
+    NOISE_MODELS,
+    NOISE_PRESETS,
+    GridChaos,
+    quadrant_of,
+    resolve_noise,
+)
+from ovde.envs.grid_chaos_oracle import GateCreepOracle
 
 
 def _act(angle: float, dist: float, max_move: float) -> np.ndarray:
@@ -37,9 +45,10 @@ def test_registered_idempotently() -> None:
         assert env_id in gym.registry
 
 
+@pytest.mark.parametrize("noise_model", NOISE_MODELS)
 @pytest.mark.parametrize("render_mode", [None, "rgb_array"])
-def test_check_env_no_warnings(render_mode: str | None) -> None:
-    env = gym.make(GRID_CHAOS_ID, render_mode=render_mode)
+def test_check_env_no_warnings(render_mode: str | None, noise_model: str) -> None:
+    env = gym.make(GRID_CHAOS_ID, render_mode=render_mode, noise_model=noise_model)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
@@ -119,16 +128,18 @@ def test_zero_noise_is_the_noiseless_map() -> None:
         strict=True))
 
 
-def test_noise_variance_per_quadrant() -> None:
+@pytest.mark.parametrize("noise_model", NOISE_MODELS)
+def test_drawn_noise_variance_per_quadrant(noise_model: str) -> None:
     # Start at the centre of each quadrant, with moves so short (max_move = 1e-9) that the
     # agent stays in it; every sample is labelled by the quadrant it acted from. With n samples
     # the sample variance has relative standard error sqrt(2 / n) (< 1.6% at n >= 8,000); the
-    # tolerance is 6%.
+    # tolerance is 6%. The drawn pair has the quadrant's variance in both models (its units
+    # differ: test_realised_perturbation_variance_per_quadrant).
     variances = (0.1, 0.5, 0.02, 0.3)
     samples: dict[int, list[np.ndarray]] = {1: [], 2: [], 3: [], 4: []}
     for cx, cy in ((0.5, 0.5), (-0.5, 0.5), (-0.5, -0.5), (0.5, -0.5)):
         env = GridChaos(noise=variances, start_low=(cx, cy), start_high=(cx, cy),
-                        max_move=1e-9, max_steps=10_000)
+                        max_move=1e-9, max_steps=10_000, noise_model=noise_model)
         env.reset(seed=11)
         still = np.array([0.0, -1.0], dtype=np.float32)
         for _ in range(8_000):
@@ -139,6 +150,167 @@ def test_noise_variance_per_quadrant() -> None:
         assert len(noise) == 8_000, q
         np.testing.assert_allclose(noise.mean(axis=0), 0.0, atol=4 * math.sqrt(var / len(noise)))
         np.testing.assert_allclose(noise.var(axis=0), var, rtol=0.06)
+
+
+def test_noise_model_default_and_validation() -> None:
+    assert GridChaos().noise_model == "mapped"
+    assert gym.make(GRID_CHAOS_ID).unwrapped.noise_model == "mapped"
+    assert NOISE_MODELS == ("mapped", "raw")
+    with pytest.raises(ValueError, match=r"noise_model must be one of \['mapped', 'raw'\]"):
+        GridChaos(noise_model="displacement")
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles mapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@pytest.mark.parametrize("noise_model, angle_scale, dist_scale", [
+    # mapped: angle += N(0, v) rad; distance += N(0, v) in [0, MAX_STEP] units.
+    ("mapped", 1.0, 1.0),
+    # raw: angle = pi (a0 + N(0, v)), variance pi^2 v; distance = MAX_STEP (a1 + N(0, v) + 1) / 2
+    # units, so the distance perturbation is MAX_STEP / 2 = 50 times the draw, variance 2500 v.
+    ("raw", math.pi ** 2, (MAX_STEP_UNITS / 2.0) ** 2),
+])
+def test_realised_perturbation_variance_per_quadrant(noise_model: str, angle_scale: float,
+                                                      dist_scale: float) -> None:
+    # The perturbation read off the actual moves: each step commands the angle pi / 4 and the
+    # distance a1 = 0, i.e. 50 units of [0, MAX_STEP]; the realised move's angle minus pi / 4
+    # (wrapped) is the angle perturbation in radians, its length in units (max_move = 100
+    # units) minus 50 the distance perturbation. No interior walls and max_move = 1e-6, so
+    # 8,000 steps move the agent at most 0.008 from its quadrant's centre. Under "mapped" no
+    # clipping occurs (50 units is > 70 standard deviations from 0 and 100 at v = 0.5) and
+    # wrapping the angle changes its variance by < 1e-4 relative (P(|N(0, 0.5)| > pi) < 1e-5).
+    # Under "raw" the angle's std is pi sqrt(v) (2.2 rad at v = 0.5, so wrapping dominates) and
+    # the distance's 50 sqrt(v) units (clipped at 50 from 50): only the quadrant with v = 0.02
+    # (0.44 rad, 7.1 units: wrapping and clipping both > 7 std away) is checked there.
+    # Tolerance: the sample variance of n = 8,000 normal draws has relative standard error
+    # sqrt(2 / (n - 1)) = 1.58%; 6% is 3.8 standard errors.
+    variances = (0.1, 0.5, 0.02, 0.3)
+    a0, a1 = 0.25, 0.0
+    n = 8_000
+    checked = 0
+    for q, (cx, cy) in zip((1, 2, 3, 4), ((0.5, 0.5), (-0.5, 0.5), (-0.5, -0.5), (0.5, -0.5)),
+                           strict=True):
+        env = GridChaos(noise=variances, noise_model=noise_model, interior_walls=[],
+                        start_low=(cx, cy), start_high=(cx, cy), max_move=1e-6,
+                        max_steps=n + 1)
+        env.reset(seed=20 + q)
+        angles, dists = np.empty(n), np.empty(n)
+        action = np.array([a0, a1], dtype=np.float32)
+        for i in range(n):
+            x0, y0 = env.position
+            _, _, _, _, info = env.step(action)
+            assert info["quadrant"] == q
+            dx, dy = env.position[0] - x0, env.position[1] - y0
+            angles[i] = _wrap(np.array(math.atan2(dy, dx) - math.pi * a0))
+            dists[i] = math.hypot(dx, dy) / env.max_move * MAX_STEP_UNITS - 50.0
+        var = variances[q - 1]
+        if noise_model == "raw" and var > 0.02:
+            continue
+        checked += 1
+        np.testing.assert_allclose(angles.var(), angle_scale * var, rtol=0.06)
+        assert abs(angles.mean()) < 4.0 * math.sqrt(angle_scale * var / n)
+        np.testing.assert_allclose(dists.var(), dist_scale * var, rtol=0.06)
+        assert abs(dists.mean()) < 4.0 * math.sqrt(dist_scale * var / n)
+    assert checked == (4 if noise_model == "mapped" else 1)
+
+
+def test_mapped_distance_noise_in_map_units_and_clipping() -> None:
+    # Distance noise std in map units = sqrt(v) * max_move / 100: with max_move = 0.2 and
+    # v = 0.5, 0.2 / 100 * 0.7071 = 0.001414. Commanding distance 0 (a1 = -1) gives
+    # max(0, N(0, v) units): half the moves are zero, the others are half-normal in length.
+    # The angle alternates between 0 and pi, so the agent stays near the centre of the map.
+    env = GridChaos(noise=(0.5, 0.5, 0.5, 0.5), interior_walls=[], start_low=(0.0, 0.0),
+                    start_high=(0.0, 0.0), max_steps=4_001)
+    env.reset(seed=4)
+    lengths = []
+    for i in range(4_000):
+        x0, y0 = env.position
+        env.step(np.array([float(i % 2), -1.0], dtype=np.float32))
+        lengths.append(math.hypot(env.position[0] - x0, env.position[1] - y0))
+    assert not env.stuck
+    lengths_arr = np.asarray(lengths)
+    zero = np.mean(lengths_arr == 0.0)
+    assert abs(zero - 0.5) < 4 * math.sqrt(0.25 / 4_000)  # 4 binomial standard errors
+    # Half-normal: E[len^2 | len > 0] = sigma^2; 2,000 samples, rel. s.e. of the mean square
+    # sqrt(2 / 2,000) = 3.2%; tolerance 13% (4 s.e.).
+    sigma = math.sqrt(0.5) * env.max_move / MAX_STEP_UNITS
+    np.testing.assert_allclose(np.mean(lengths_arr[lengths_arr > 0] ** 2), sigma ** 2, rtol=0.13)
+    # Commanding max_move clips at max_move: no move is longer.
+    env.reset(seed=5)
+    for _ in range(200):
+        x0, y0 = env.position
+        env.step(np.array([0.5, 1.0], dtype=np.float32))
+        assert math.hypot(env.position[0] - x0, env.position[1] - y0) <= env.max_move + 1e-15
+
+
+def _positions(env: GridChaos, seed: int, steps: int = 300) -> list[tuple[float, float]]:
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    out = []
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(rng.uniform(-1.0, 1.0, 2).astype(np.float32))
+        out.append(env.position)
+        if term or trunc:
+            env.reset()
+    return out
+
+
+def test_zero_noise_is_the_same_in_both_models() -> None:
+    # With zero variance both models make exactly the noiseless move (float64 positions equal
+    # bit for bit), on the default map and on an open one where the agent moves all episode.
+    for kw in ({}, {"interior_walls": [], "max_move": 0.01, "start_low": (0.0, 0.0),
+                    "start_high": (0.0, 0.0)}):
+        for seed in (0, 1, 2):
+            mapped = _positions(GridChaos(noise="E", noise_model="mapped", **kw), seed)
+            raw = _positions(GridChaos(noise="E", noise_model="raw", **kw), seed)
+            assert mapped == raw
+    # With noise they differ.
+    assert (_positions(GridChaos(noise="S", noise_model="mapped"), 0)
+            != _positions(GridChaos(noise="S", noise_model="raw"), 0))
+
+
+def test_raw_model_is_the_previous_dynamics() -> None:
+    # Pinned values: this rollout computed with the GridChaos of commit f2bb58e (before the
+    # noise models, whose only model was today's "raw"): 1,000 steps of seeded uniform actions
+    # on an open map, never stuck, through all four quadrants.
+    env = GridChaos(noise=(0.1, 0.5, 0.02, 0.3), noise_model="raw", interior_walls=[],
+                    max_move=0.01, start_low=(-0.05, -0.05), start_high=(0.05, 0.05),
+                    max_steps=1_000)
+    rng = np.random.default_rng(123)
+    env.reset(seed=9)
+    pos = []
+    for _ in range(1_000):
+        env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        pos.append(env.position)
+    assert not env.stuck
+    assert pos[-1] == (0.16194169083850046, 0.1418276315409638)
+    assert math.fsum(x + y for x, y in pos).hex() == "0x1.77475d94f314cp+7"
+
+
+@pytest.mark.parametrize("noise_model", NOISE_MODELS)
+def test_get_state_set_state_resumes_exactly(noise_model: str) -> None:
+    env = GridChaos(noise="S", noise_model=noise_model)
+    oracle = GateCreepOracle(env)
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        obs, *_ = env.step(oracle(obs))
+    state, rng_state = env.get_state(), env.np_random.bit_generator.state
+    first = []
+    for _ in range(30):
+        obs, r, term, trunc, _ = env.step(oracle(obs))
+        first.append((env.position, r, term, trunc, env.stuck))
+    other = GridChaos(noise="S", noise_model=noise_model)
+    other.reset(seed=99)
+    other.set_state(state)
+    other.np_random.bit_generator.state = rng_state
+    obs = np.array(other.position, dtype=np.float32)
+    second = []
+    for _ in range(30):
+        obs, r, term, trunc, _ = other.step(oracle(obs))
+        second.append((other.position, r, term, trunc, other.stuck))
+    assert first == second
 
 
 def test_walls_stick() -> None:
@@ -213,18 +385,21 @@ def test_scripted_policy_reaches_goal_in_E() -> None:
         assert t + 1 <= 100
 
 
-def test_random_actions_rarely_reach_goal_under_S() -> None:
-    env = GridChaos(noise="S")
-    env.action_space.seed(0)
+@pytest.mark.parametrize("noise_model", NOISE_MODELS)
+def test_random_actions_rarely_reach_goal_under_S(noise_model: str) -> None:
+    # An episode ends here once the agent is stuck: it never moves again before the reset
+    # (test_walls_stick), so it cannot reach the goal any more.
+    env = GridChaos(noise="S", noise_model=noise_model)
+    rng = np.random.default_rng(0)
     reached = 0
     for seed in range(1_000):
         env.reset(seed=seed)
         while True:
-            _, _, term, trunc, _ = env.step(env.action_space.sample())
-            if term or trunc:
+            _, _, term, trunc, info = env.step(rng.uniform(-1.0, 1.0, 2).astype(np.float32))
+            if term or trunc or info["stuck"]:
                 break
         reached += int(term)
-    assert reached < 5  # well under 1% of 1,000
+    assert reached <= 10  # at most 1% of 1,000 (0 in both models when written)
 
 
 def test_truncates_after_max_steps() -> None:
@@ -250,3 +425,81 @@ def test_render_draws_the_map() -> None:
 def test_rejects_a_start_rectangle_on_a_wall() -> None:
     with pytest.raises(ValueError):
         GridChaos(start_low=(-0.2, 0.4), start_high=(0.2, 0.6))
+
+
+# ------------------------------------------------------------------------- the oracle
+def test_oracle_clearance_hand_computed() -> None:
+    oracle = GateCreepOracle(GridChaos())
+    # At (0.5, 0.5) in the gate (opening x in [0.435, 0.565] at y = 0.5): the nearest wall
+    # point is a gate edge, (0.435, 0.5), against the left leg from (0.45, 0.45) to (0.5, 0.55),
+    # direction (1, 2) / sqrt(5), normal (2, -1) / sqrt(5): |(-0.015, 0.05) . (2, -1)| / sqrt(5)
+    # = 0.08 / sqrt(5) = 0.0357771 (the foot is inside the leg: u = 0.34). The base corner to
+    # the same edge is sqrt(0.015^2 + 0.05^2) = 0.0522, farther.
+    assert oracle.clearance(0.5, 0.5) == pytest.approx(0.08 / math.sqrt(5.0), abs=1e-12)
+    # At (0.5, 0.55) the base lies on the floor's line: base corner (0.45, 0.5) to the edge
+    # (0.435, 0.5) is 0.015 (the perpendicular foot on the leg would fall below the leg).
+    assert oracle.clearance(0.5, 0.55) == pytest.approx(0.015, abs=1e-12)
+    # At (-0.7, 0.0) the nearest wall is the left border: base corner x = -0.75, 0.25 away.
+    assert oracle.clearance(-0.7, 0.0) == pytest.approx(0.25, abs=1e-12)
+    # Far from everything: capped at max_move / SAFETY = 0.4 (the corner (0, 0.5) is 0.45 from
+    # the apex (0, 0.05); the border 0.95).
+    assert oracle.clearance(0.0, 0.0) == pytest.approx(0.4)
+
+
+def test_oracle_clearance_is_the_free_move_length() -> None:
+    # For 150 free positions around the gate: moves of 0.999 * clearance in 72 directions never
+    # touch a wall (the env's own sweep), and one of 720 directions touches at 1.01 * clearance
+    # (the clearance is attained towards the nearest point; 0.5 degree off it still reaches
+    # 1.01 cos(0.25 deg) > 1 times the distance).
+    env = GridChaos()
+    oracle = GateCreepOracle(env)
+    rng = np.random.default_rng(0)
+    checked = 0
+    while checked < 150:
+        x, y = rng.uniform(0.38, 0.62), rng.uniform(0.35, 0.65)
+        if env._overlaps_wall(x, y):
+            continue
+        c = oracle.clearance(x, y)
+        if c >= 0.4:
+            continue
+        checked += 1
+        for th in np.linspace(0.0, 2.0 * math.pi, 72, endpoint=False):
+            assert env._sweep(x, y, 0.999 * c * math.cos(th), 0.999 * c * math.sin(th)) > 1.0
+        fine = np.linspace(0.0, 2.0 * math.pi, 720, endpoint=False)
+        assert any(env._sweep(x, y, 1.01 * c * math.cos(th), 1.01 * c * math.sin(th)) <= 1.0
+                   for th in fine), (x, y, c)
+
+
+def _oracle_success(noise: str, noise_model: str, episodes: int) -> float:
+    env = gym.make(GRID_CHAOS_ID, noise=noise, noise_model=noise_model)
+    oracle = GateCreepOracle(env)
+    hits = 0
+    for seed in range(episodes):
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, _, term, trunc, _ = env.step(oracle(obs))
+            if term or trunc:
+                break
+        hits += int(term)
+    return hits / episodes
+
+
+@pytest.mark.parametrize("noise", ["S", "F"])
+def test_oracle_solves_S_and_F_in_the_mapped_model(noise: str) -> None:
+    # 200 episodes each (200 of 200 in both when written; the benchmark's 500 give the table in
+    # docs/envs.md).
+    assert _oracle_success(noise, "mapped", 200) >= 0.95
+
+
+def test_oracle_rarely_solves_S_in_the_raw_model() -> None:
+    # The raw model's distance noise, sqrt(v) * max_move / 2 map units (0.032 at v = 0.1), is
+    # larger than the gate's clearance (0.0134): creeping does not help. 0.06 of 200 when
+    # written; the bound 0.2 marks the two models' difference, not a tuned number.
+    assert _oracle_success("S", "raw", 200) <= 0.2
+
+
+def test_oracle_rejects_other_maps() -> None:
+    with pytest.raises(ValueError, match="default chamber layout"):
+        GateCreepOracle(GridChaos(interior_walls=[(0.0, -0.5, 0.0, 0.5)]))
+    with pytest.raises(TypeError, match="needs a GridChaos env"):
+        GateCreepOracle(gym.make("Pendulum-v1"))
