@@ -23,14 +23,17 @@ Targets, chosen from the position alone each step (closed loop, no memory):
    centre line, aiming ``LOOKAHEAD`` step lengths ahead on the line (at most to
    ``floor + agent_base``), which steers the lateral offset back to the line while it climbs;
 3. left of the chamber and above ``floor - 2 * agent_base``: the point ``agent_base`` left of
-   the chamber's left wall at that height, so the way to the gate does not run along the
-   chamber's walls;
+   the chamber's left wall and ``2 * agent_base`` below its floor, so the way to the gate does
+   not run along the chamber's walls;
 4. otherwise: the point ``2 * agent_base`` below the gate's centre, far enough below the floor
    that the approach does not creep along it.
 
 The two constants were set once from the geometry (half the clearance; a lookahead that turns
 an offset of one step length into a 18-degree correction) and are the same for every noise
-setting and model; nothing is tuned per preset.
+setting and model; nothing is tuned per preset. (In a first trial the points of rules 3 and 4
+were one base below the floor and rule 2's corridor began 1.5 bases below it; 3 of 100
+episodes of F, mapped, crept along the floor and stuck; they were moved to two bases below
+(the corridor to 2.5), once, for all settings.)
 """
 
 from __future__ import annotations
