@@ -128,7 +128,16 @@ class Config:
     steps_per_epoch: int = 1000
     """Env steps between evaluations (Table 4: 1000 MuJoCo, 100 other tasks)."""
     learning_starts: int = 1000
-    """Uniform random actions for this many first steps, and no update before it."""
+    """Warm-up: this many first env steps act by ``warmup`` and no update happens before it
+    (the paper's reference code: 10,000)."""
+    warmup: Literal["uniform", "policy"] = "uniform"
+    """Warm-up actions: "uniform" in [-1, 1]^A (SB3's practice), or "policy": sampled from the
+    untrained pi_T, no explorer (OAC's and DSAC's code, rlkit's ``min_num_steps_before_training``
+    collected with the policy)."""
+    train_every: int = 1
+    """Updates come in blocks: after every ``train_every`` env steps past the warm-up,
+    ``train_every * updates_per_step`` updates. 1: after every step. The reference code and
+    Algorithm 2 alternate a block of env steps with as many updates (1000 MuJoCo, the epoch)."""
     updates_per_step: int = 1
     """Gradient updates per env step once learning has started."""
     buffer_size: int = 1_000_000
@@ -143,6 +152,10 @@ class Config:
     """Adam learning rate of actor, critics and temperature (Table 4)."""
     hidden_sizes: tuple[int, ...] = (256, 256)
     """Hidden layers of the actor and of each critic."""
+    init: Literal["torch", "rlkit"] = "torch"
+    """Weight init of actor and critics: "torch" (nn.Linear's default) or "rlkit" (the
+    reference code's: hidden weights U(+-1/sqrt(layer width)), hidden biases 0.1, the last
+    layer U(+-3e-3) for critics and U(+-1e-3) for the policy)."""
     n_critics: int = 2
     """Ensemble size E (the paper uses 2: clipped double-Q and Eqs. 11-14)."""
     n_quantiles: int = 20
@@ -151,6 +164,11 @@ class Config:
     """Threshold of the quantile Huber loss (Eq. 2)."""
     entropy_coef: float | str = "auto"
     """"auto": tuned to ``target_entropy`` (SAC v2); a float: a fixed temperature."""
+    temperature_update: Literal["after_actor", "first"] = "after_actor"
+    """When alpha is updated within an update: "after_actor" (the target and the actor loss use
+    the alpha of the step before, then alpha is stepped with the actor), or "first" (alpha is
+    stepped first on log pi of the actor's sample and the new value is used in the target and
+    the actor loss, as OAC's and DSAC's code and SB3 do)."""
     init_entropy_coef: float = 1.0
     """Starting temperature when ``entropy_coef="auto"``."""
     target_entropy: float | str = "auto"
@@ -190,6 +208,7 @@ class Config:
         _check(self.steps_per_epoch > 0, "steps_per_epoch", self.steps_per_epoch, "must be > 0")
         _check(self.learning_starts >= 0, "learning_starts", self.learning_starts,
                "must be >= 0")
+        _check(self.train_every >= 1, "train_every", self.train_every, "must be >= 1")
         _check(self.updates_per_step >= 0, "updates_per_step", self.updates_per_step,
                "must be >= 0")
         _check(self.buffer_size > 0, "buffer_size", self.buffer_size, "must be > 0")

@@ -34,6 +34,17 @@ def _run_layers(h: Tensor, ws: Sequence[Tensor], bs: Sequence[Tensor],
     return h
 
 
+INIT_SCHEMES = ("torch", "rlkit")
+"""Weight initialisations (``Config.init``; docs/decisions.md): torch's ``nn.Linear`` default,
+or rlkit's, which the paper's reference code (OAC's and DSAC's) uses."""
+RLKIT_HIDDEN_BIAS = 0.1
+"""rlkit's ``b_init_value`` for hidden layers."""
+RLKIT_CRITIC_LAST = 3e-3
+"""rlkit's ``init_w`` of the critics' last layer (weights and biases uniform in +-init_w)."""
+RLKIT_POLICY_LAST = 1e-3
+"""rlkit's ``init_w`` of the policy's mean and log-std heads."""
+
+
 class EnsembleMLP(nn.Module):
     """E independent MLPs ``in_dim -> hidden... -> out_dim`` with ReLU, weights [E, in, out].
 
@@ -44,8 +55,11 @@ class EnsembleMLP(nn.Module):
     """
 
     def __init__(self, n_members: int, in_dim: int, hidden_sizes: tuple[int, ...], out_dim: int,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None, init: str = "torch",
+                 last_bound: float = 3e-3) -> None:
         super().__init__()
+        if init not in INIT_SCHEMES:
+            raise ValueError(f"init={init!r}: must be one of {', '.join(INIT_SCHEMES)}")
         if n_members < 1 or in_dim < 1 or out_dim < 1:
             raise ValueError(
                 f"EnsembleMLP needs n_members, in_dim, out_dim >= 1; got {n_members}, {in_dim}, "
@@ -57,16 +71,29 @@ class EnsembleMLP(nn.Module):
         sizes = [in_dim, *hidden_sizes, out_dim]
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
-        for fan_in, fan_out in zip(sizes[:-1], sizes[1:], strict=True):
-            # torch.nn.Linear's default init (Kaiming-uniform with a = sqrt(5)), per member.
-            bound = 1.0 / math.sqrt(fan_in)
+        n_layers = len(sizes) - 1
+        for i, (fan_in, fan_out) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
+            last = i == n_layers - 1
             # Drawn on the generator's device (a CUDA generator cannot fill a CPU tensor), then
             # kept on the CPU until the owner moves the module.
             dev = generator.device if generator is not None else None
+            if init == "torch":
+                # torch.nn.Linear's default init (Kaiming-uniform with a = sqrt(5)), per member.
+                w_bound = b_bound = 1.0 / math.sqrt(fan_in)
+            elif last:
+                # rlkit: the last layer's weights and biases uniform in +-init_w.
+                w_bound = b_bound = last_bound
+            else:
+                # rlkit's fanin_init reads size[0] of nn.Linear's [out, in] weight, i.e. the
+                # layer's output width; the hidden biases are the constant 0.1.
+                w_bound, b_bound = 1.0 / math.sqrt(fan_out), 0.0
             w = torch.empty(n_members, fan_in, fan_out, device=dev).uniform_(
-                -bound, bound, generator=generator).cpu()
-            b = torch.empty(n_members, 1, fan_out, device=dev).uniform_(
-                -bound, bound, generator=generator).cpu()
+                -w_bound, w_bound, generator=generator).cpu()
+            if init == "rlkit" and not last:
+                b = torch.full((n_members, 1, fan_out), RLKIT_HIDDEN_BIAS)
+            else:
+                b = torch.empty(n_members, 1, fan_out, device=dev).uniform_(
+                    -b_bound, b_bound, generator=generator).cpu()
             self.weights.append(nn.Parameter(w))
             self.biases.append(nn.Parameter(b))
 
@@ -159,11 +186,12 @@ class QuantileCritics(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: tuple[int, ...],
                  n_critics: int = 2, n_quantiles: int = 20,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None, init: str = "torch") -> None:
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.n_critics, self.n_quantiles = n_critics, n_quantiles
-        self.net = EnsembleMLP(n_critics, obs_dim + act_dim, hidden_sizes, n_quantiles, generator)
+        self.net = EnsembleMLP(n_critics, obs_dim + act_dim, hidden_sizes, n_quantiles, generator,
+                               init=init, last_bound=RLKIT_CRITIC_LAST)
         self._detached: list[Tensor] = []
         self._detached_ptrs: list[int] = []
 
@@ -229,10 +257,11 @@ class TanhGaussianActor(nn.Module):
     """
 
     def __init__(self, obs_dim: int, act_dim: int, hidden_sizes: tuple[int, ...],
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None, init: str = "torch") -> None:
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, act_dim
-        self.net = EnsembleMLP(1, obs_dim, hidden_sizes, 2 * act_dim, generator)
+        self.net = EnsembleMLP(1, obs_dim, hidden_sizes, 2 * act_dim, generator, init=init,
+                               last_bound=RLKIT_POLICY_LAST)
 
     def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         if obs.dim() != 2 or obs.shape[1] != self.obs_dim:

@@ -94,9 +94,13 @@ def build_component(kind: str, name: str, config: Config, ctx: BuildContext) -> 
     return entry.factory(component_settings(config, entry.config_key, entry.config_cls), ctx)
 
 
-def _seeds(seed: int) -> dict[str, int]:
-    """The seed of each stream: ``seed + i`` for the i-th of STREAMS."""
-    return {name: seed + i for i, name in enumerate(STREAMS)}
+def stream_seeds(seed: int) -> dict[str, int]:
+    """One seed per stream of STREAMS, from ``numpy.random.SeedSequence(seed).spawn``: the
+    streams of one run, and those of runs ``seed`` and ``seed + 1``, are independent (seeding
+    them ``seed + i`` made run s+1's network stream run s's action stream)."""
+    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
+    return {name: int(c.generate_state(1, np.uint64)[0] >> np.uint64(1))
+            for name, c in zip(STREAMS, children, strict=True)}
 
 
 class _Accumulator:
@@ -155,8 +159,8 @@ class Trainer:
             raise ConfigError(f"env_id={config.env_id!r}: the action space must be bounded")
         self.action_low, self.action_span = low, high - low
 
-        # Separate, explicit random streams (never global state).
-        seeds = _seeds(config.seed)
+        # Separate, explicit random streams (never global state), independent across seeds.
+        seeds = stream_seeds(config.seed)
         self.net_gen = torch.Generator(self.device).manual_seed(seeds["net"])
         self.act_gen = torch.Generator(self.device).manual_seed(seeds["act"])
         self.replay_gen = torch.Generator(self.device).manual_seed(seeds["replay"])
@@ -195,12 +199,17 @@ class Trainer:
             self.env.action_space.dtype)
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, ExploreOutput | None]:
-        """The behaviour action in [-1, 1]^A: uniform in warm-up, then tanh(mu_E + std eps)."""
-        if self.env_steps < self.config.learning_starts:
+        """The behaviour action in [-1, 1]^A: in the warm-up uniform, or ``warmup="policy"``
+        a ~ pi_T; then tanh(mu_E + std eps) with mu_E from the explorer."""
+        warm = self.env_steps < self.config.learning_starts
+        if warm and self.config.warmup == "uniform":
             return self.warmup_rng.uniform(-1.0, 1.0, self.act_dim), None
         obs_t = torch.as_tensor(obs, dtype=torch.float32, device=self.device).unsqueeze(0)
         with torch.no_grad():
             mean, std = self.learner.actor(obs_t)
+        if warm:  # the untrained policy itself, no explorer (OAC's and DSAC's code)
+            noise = torch.randn(mean.shape, generator=self.act_gen, device=self.device)
+            return torch.tanh(mean + std * noise)[0].cpu().numpy().astype(np.float64), None
         out = self.explorer.behaviour_mean(obs_t, mean, std, self.learner.critic_fn)
         noise = torch.randn(mean.shape, generator=self.act_gen, device=self.device)
         action = torch.tanh(out.mean + std * noise)
@@ -280,8 +289,9 @@ class Trainer:
                 self.obs, _ = self.env.reset()
             if explored is not None and explored.diagnostics:
                 acc.add(_diagnostics(explored.diagnostics))
-            if self.env_steps > cfg.learning_starts:
-                for _ in range(cfg.updates_per_step):
+            if self.env_steps > cfg.learning_starts \
+                    and (self.env_steps - cfg.learning_starts) % cfg.train_every == 0:
+                for _ in range(cfg.updates_per_step * cfg.train_every):
                     acc.add(self.update())
             if on_step is not None:
                 on_step(self, Step(obs, action, float(reward), next_obs, bool(terminated),

@@ -5,7 +5,8 @@ import numpy as np
 import torch
 
 from ovde import Config
-from ovde.trainer import Trainer
+from ovde.nets import RLKIT_CRITIC_LAST, RLKIT_HIDDEN_BIAS, RLKIT_POLICY_LAST
+from ovde.trainer import STREAMS, Trainer, stream_seeds
 
 SMALL = dict(total_steps=400, steps_per_epoch=200, batch_size=16, hidden_sizes=(16, 16),
              n_quantiles=4, eval_episodes=0, buffer_size=400)
@@ -17,8 +18,8 @@ def test_warmup_is_uniform_random_and_does_not_update():
     before = [p.clone() for p in trainer.learner.actor.parameters()]
     trainer.run_epoch()
     # The first learning_starts actions are exactly the warm-up stream: U(-1, 1)^A from
-    # numpy's default_rng(seed + 4), independent of the policy.
-    expected = np.random.default_rng(5 + 4).uniform(-1.0, 1.0, (200, 2))
+    # numpy's default_rng on the run's warm-up seed, independent of the policy.
+    expected = np.random.default_rng(stream_seeds(5)["warmup"]).uniform(-1.0, 1.0, (200, 2))
     assert np.allclose(trainer.buffer.action[:200].numpy(), expected, atol=1e-6)
     assert all(torch.equal(a, b) for a, b in zip(before, trainer.learner.actor.parameters(),
                                                   strict=True))
@@ -67,3 +68,110 @@ def test_reaching_the_goal_is_stored_as_terminal():
     assert (reward == 100.0).sum() > 10 and (reward == 0.0).sum() > 10
     # Exactly the goal transitions are terminal; time-limit ends are not.
     assert torch.equal(terminated, (reward == 100.0).float())
+
+
+def test_policy_warmup_samples_the_untrained_policy_without_the_explorer():
+    cfg = Config(algo="ovde_g", env_id="ovde/GridChaos-v0", seed=2, learning_starts=200,
+                 warmup="policy", **SMALL)
+    trainer = Trainer(cfg)
+    gen = torch.Generator().manual_seed(stream_seeds(2)["act"])  # a copy of the action stream
+    obs, actions = [], []
+    for _ in range(5):
+        obs.append(trainer.obs)
+        action, explored = trainer.act(trainer.obs)
+        assert explored is None  # no explorer in the warm-up
+        actions.append(action)
+        trainer.obs, *_ = trainer.env.step(trainer.to_env_action(action))
+        trainer.env_steps += 1
+    for o, a in zip(obs, actions, strict=True):
+        with torch.no_grad():
+            mean, std = trainer.learner.actor(torch.as_tensor(o, dtype=torch.float32)[None])
+        eps = torch.randn(mean.shape, generator=gen)
+        np.testing.assert_allclose(a, torch.tanh(mean + std * eps)[0].numpy(), atol=1e-6)
+
+
+def test_updates_come_in_blocks_of_train_every(monkeypatch):
+    cfg = Config(algo="dsac", env_id="ovde/GridChaos-v0", learning_starts=20, train_every=10,
+                 updates_per_step=2, **{**SMALL, "total_steps": 65, "steps_per_epoch": 65})
+    trainer = Trainer(cfg)
+    calls = []
+    real = trainer.update
+    monkeypatch.setattr(trainer, "update", lambda: (calls.append(trainer.env_steps), real())[1])
+    trainer.run_epoch()
+    # After the warm-up (20 steps) a block every 10 steps: at 30, 40, 50 and 60, each of
+    # train_every * updates_per_step = 20 updates; steps 61-65 do not complete a block.
+    assert calls == [30] * 20 + [40] * 20 + [50] * 20 + [60] * 20
+
+
+def test_train_every_one_is_an_update_after_every_step(monkeypatch):
+    cfg = Config(algo="dsac", env_id="ovde/GridChaos-v0", learning_starts=20,
+                 **{**SMALL, "total_steps": 25, "steps_per_epoch": 25})
+    trainer = Trainer(cfg)
+    calls = []
+    real = trainer.update
+    monkeypatch.setattr(trainer, "update", lambda: (calls.append(trainer.env_steps), real())[1])
+    trainer.run_epoch()
+    assert calls == [21, 22, 23, 24, 25]
+
+
+def test_init_schemes_bounds():
+    from ovde.learners.dsac import DSAC
+
+    def layers(module):
+        return list(zip(module.net.weights, module.net.biases, strict=True))
+
+    rl = DSAC(Config(algo="dsac", hidden_sizes=(64, 32), init="rlkit"), 5, 3,
+              torch.Generator().manual_seed(0))
+    for net, last_bound in ((rl.critics, RLKIT_CRITIC_LAST), (rl.actor, RLKIT_POLICY_LAST)):
+        (w0, b0), (w1, b1), (w2, b2) = layers(net)
+        # Hidden: U(+-1/sqrt(width)) (rlkit's fanin_init reads nn.Linear's size[0], the
+        # output width): 1/8 for the 64-wide layer, 1/sqrt(32) for the 32-wide one.
+        assert w0.abs().max() <= 1 / 8 and w0.abs().max() > 0.9 / 8
+        assert w1.abs().max() <= 32 ** -0.5 and w1.abs().max() > 0.9 * 32 ** -0.5
+        assert torch.all(b0 == RLKIT_HIDDEN_BIAS) and torch.all(b1 == RLKIT_HIDDEN_BIAS)
+        assert w2.abs().max() <= last_bound and b2.abs().max() <= last_bound
+        assert w2.abs().max() > 0.8 * last_bound
+    assert (RLKIT_CRITIC_LAST, RLKIT_POLICY_LAST) == (3e-3, 1e-3)
+    # torch's nn.Linear default: U(+-1/sqrt(fan_in)) for weights and biases alike.
+    tl = DSAC(Config(algo="dsac", hidden_sizes=(64, 32)), 5, 3, torch.Generator().manual_seed(0))
+    (w0, b0), _, (w2, b2) = layers(tl.critics)
+    assert w0.abs().max() <= 8 ** -0.5 and b0.abs().max() <= 8 ** -0.5  # fan_in 5 + 3
+    assert w2.abs().max() <= 32 ** -0.5 and w2.abs().max() > 0.9 * 32 ** -0.5
+
+
+def test_no_two_random_streams_of_runs_s_and_s_plus_1_are_the_same():
+    draws = {}
+    for seed in (0, 1, 7, 8):
+        t = Trainer(Config(algo="dsac", env_id="ovde/GridChaos-v0", seed=seed, **SMALL))
+        for name, g in (("net", t.net_gen), ("act", t.act_gen), ("replay", t.replay_gen),
+                        ("explore", t.explore_gen)):
+            draws[(seed, name)] = tuple(torch.rand(4, generator=g).tolist())
+        draws[(seed, "warmup")] = tuple(t.warmup_rng.uniform(size=4).tolist())
+        t.close()
+    assert len(draws) == 4 * len(STREAMS)
+    assert len(set(draws.values())) == len(draws)  # every stream of every run differs
+    # The old seeding (seed + i) made run 1's network stream equal run 0's action stream.
+    old = {(s, i): tuple(torch.rand(4, generator=torch.Generator().manual_seed(s + i)).tolist())
+           for s in (0, 1) for i in range(4)}
+    assert old[(1, 0)] == old[(0, 1)]
+
+
+def test_temperature_first_uses_the_new_alpha_in_the_same_update():
+    from ovde.learners.dsac import DSAC
+    from ovde.replay import Batch
+
+    g = torch.Generator().manual_seed(3)
+    batch = Batch(obs=torch.randn(32, 5, generator=g), action=torch.rand(32, 2, generator=g),
+                  reward=torch.randn(32, generator=g), next_obs=torch.randn(32, 5, generator=g),
+                  terminated=torch.zeros(32))
+    seen = {}
+    for order in ("after_actor", "first"):
+        learner = DSAC(Config(algo="dsac", hidden_sizes=(16, 16), n_quantiles=4,
+                              temperature_update=order), 5, 2, torch.Generator().manual_seed(0))
+        before = float(learner.entropy_coef)
+        m = learner.update(batch)
+        seen[order] = (before, float(m["entropy_coef"]), float(learner.entropy_coef))
+    before, used, after = seen["after_actor"]
+    assert used == before and after != before  # read before its step
+    before, used, after = seen["first"]
+    assert used == after and after != before  # stepped first, the new value used

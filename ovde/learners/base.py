@@ -148,9 +148,11 @@ class ActorCriticLearner:
         self.generator = generator
         self.n_quantiles = self.quantiles_per_critic(config)
         hidden = tuple(config.hidden_sizes)
-        self.actor = TanhGaussianActor(obs_dim, act_dim, hidden, generator).to(self.device)
+        self.actor = TanhGaussianActor(obs_dim, act_dim, hidden, generator,
+                                       init=config.init).to(self.device)
         self.critics = QuantileCritics(obs_dim, act_dim, hidden, config.n_critics,
-                                       self.n_quantiles, generator).to(self.device)
+                                       self.n_quantiles, generator, init=config.init
+                                       ).to(self.device)
         self.target_critics = copy.deepcopy(self.critics).requires_grad_(False)
         self.target_actor = (copy.deepcopy(self.actor).requires_grad_(False)
                              if self.uses_target_policy else None)
@@ -195,8 +197,26 @@ class ActorCriticLearner:
 
     # learning --------------------------------------------------------------------------
     def update(self, batch: Batch) -> dict[str, Tensor]:
-        """One gradient step of critics, actor and temperature, then the Polyak averages."""
+        """One gradient step of critics, actor and temperature, then the Polyak averages.
+
+        ``config.temperature_update``: "after_actor" steps alpha together with the actor, after
+        the target and the actor loss used the previous alpha; "first" samples the actor at s,
+        steps alpha on that sample's log pi, and uses the new alpha in the target and the actor
+        loss (the reference code's order; the actor loss still sees the updated critics).
+        """
         g = self.generator
+        metrics: dict[str, Tensor] = {}
+        sample = None
+        if self.auto_entropy and self.config.temperature_update == "first":
+            mean, std = self.actor(batch.obs)
+            noise = torch.randn(mean.shape, generator=g, device=self.device)
+            sample = tanh_gaussian_sample(mean, std, noise)
+            t_loss = losses.temperature_loss(self.log_entropy_coef, sample[1],
+                                             self.target_entropy)
+            self.entropy_opt.zero_grad(set_to_none=True)
+            t_loss.backward()
+            self.entropy_opt.step()
+            metrics["entropy_coef_loss"] = t_loss.detach()
         alpha = self.entropy_coef
 
         # Target (Eq. 3-4): a' from the target (DSAC) or online (SAC) policy at s'.
@@ -218,15 +238,20 @@ class ActorCriticLearner:
 
         # Actor (Eqs. 5-6): the critics are evaluated with detached weights, so the actor loss
         # builds no critic weight gradients at all (and cannot disturb the critics').
-        mean, std = self.actor(batch.obs)
-        noise = torch.randn(mean.shape, generator=g, device=self.device)
-        action, log_prob = tanh_gaussian_sample(mean, std, noise)
+        if sample is None:
+            mean, std = self.actor(batch.obs)
+            noise = torch.randn(mean.shape, generator=g, device=self.device)
+            sample = tanh_gaussian_sample(mean, std, noise)
+        action, log_prob = sample
         q_pi = self.critics(batch.obs, action, detached=True)
         actor_loss = losses.actor_loss(q_pi, log_prob, alpha)
-        metrics = {"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(),
-                   "entropy": -log_prob.detach().mean(), "q_mean": q.detach().mean()}
+        metrics.update({"critic_loss": critic_loss.detach(), "actor_loss": actor_loss.detach(),
+                        "entropy": -log_prob.detach().mean(), "q_mean": q.detach().mean()})
         self.actor_opt.zero_grad(set_to_none=True)
-        if self.auto_entropy and MERGE_ACTOR_TEMPERATURE:
+        if "entropy_coef_loss" in metrics:  # alpha was stepped first
+            actor_loss.backward()
+            self.actor_opt.step()
+        elif self.auto_entropy and MERGE_ACTOR_TEMPERATURE:
             # Temperature (SAC v2) with the actor: the two losses share no parameter (alpha is
             # detached in the actor loss, log pi in the temperature loss), so one backward of
             # the sum gives each exactly its own gradient, and one fused Adam call steps both.

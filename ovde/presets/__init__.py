@@ -2,7 +2,8 @@
 
 A preset is a mapping of Config fields; ``ovde train --preset NAME`` applies it over the
 defaults, before ``--algo``/``--env``/``--seed``/``--total-steps``/``--device`` and ``--set``.
-Each file's first comment line is its one-line description.
+Each file's first comment line is its one-line description. A preset may start from others:
+``include: [name, ...]`` merges those first (in order), then its own settings over them.
 """
 
 from __future__ import annotations
@@ -28,12 +29,26 @@ def _text(name: str) -> str:
     return resources.files(__name__).joinpath(f"{name}.yaml").read_text()
 
 
-def load_preset(name: str) -> dict[str, Any]:
-    """The preset's settings as a dict (nested for ``ovd``/``oac``/``rnd``/``env_kwargs``)."""
+def load_preset(name: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The preset's settings as a dict (nested for ``ovd``/``oac``/``rnd``/``env_kwargs``),
+    its ``include`` list merged first."""
+    if name in _seen:
+        raise ConfigError(f"preset={name!r}: includes itself ({' -> '.join([*_seen, name])})")
     data = yaml.safe_load(_text(name)) or {}
     if not isinstance(data, dict):  # pragma: no cover - shipped files are mappings
         raise ConfigError(f"preset={name!r}: expected a mapping")
-    return data
+    out: dict[str, Any] = {}
+    for base in data.pop("include", []) or []:
+        out = merge(out, load_preset(base, (*_seen, name)))
+    return merge(out, data)
+
+
+def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` on top of ``base``, nested sections merged key by key (``env_kwargs`` too)."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 def describe(name: str) -> str:

@@ -1,5 +1,11 @@
-# GridChaos protocol (Section 5.2, Table 4, Table 5): 1250 epochs of 100 steps, buffer 1e5.
+# GridChaos protocol (Section 5.2, Tables 4, 5): noise S, mapped noise model, 1250 epochs of 100 steps, buffer 1e5, the reference loop.
+# One block of 100 env steps and 100 updates per epoch (Algorithm 2; rlkit's epoch).
+include: [paper-reference]
 env_id: ovde/GridChaos-v0
+env_kwargs:
+  noise: S
+  noise_model: mapped
 steps_per_epoch: 100
+train_every: 100
 total_steps: 125000
 buffer_size: 100000

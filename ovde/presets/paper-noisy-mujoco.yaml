@@ -1,8 +1,10 @@
-# Noisy MuJoCo protocol (Section 5.3, Appendix E.6): horizon 100, steps per epoch = horizon.
-# Pass --env ovde/Noisy<Task>-v0. For Appendix E.6's longer horizons set both
-# --set env_kwargs.horizon=H and --set steps_per_epoch=H.
+# Noisy MuJoCo protocol (Section 5.3, Appendix E.6): horizon 100, steps per epoch = horizon, the reference loop.
+# Pass --env ovde/Noisy<Task>-v0. For Appendix E.6's longer horizons set
+# --set env_kwargs.horizon=H --set steps_per_epoch=H --set train_every=H.
+include: [paper-reference]
 env_kwargs:
   horizon: 100
 steps_per_epoch: 100
+train_every: 100
 total_steps: 125000
 buffer_size: 1000000
