@@ -16,6 +16,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from ovde.commands import sweep as sweep_cmd
 from ovde.config import Config, ConfigError
 
 EXIT_BAD_INPUT = 2
@@ -159,10 +160,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ovde", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _train_parser(sub)
+    sweep_cmd.add_parser(sub)
     args = parser.parse_args(argv)
     try:
         if args.command == "train":
             return _cmd_train(args)
+        if args.command == "sweep":
+            return sweep_cmd.main(args)
     except (ConfigError, RunError, CheckpointError) as exc:
         print(f"ovde: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -1,0 +1,1 @@
+"""Subcommands of the ovde command line, one module each."""
