@@ -393,6 +393,8 @@ def expand(spec: SweepSpec) -> list[RunPlan]:
     ``total_steps``. Raises ConfigError for an unknown preset, algorithm, env or setting, a
     bad value, a budget without updates, or two runs with one id.
     """
+    for algo in spec.algos:  # every name first, before any run's other settings
+        Config(algo=algo).validate()
     base = Config().to_dict()
     if spec.preset is not None:
         base = _merge(base, load_preset(spec.preset))

@@ -1,0 +1,416 @@
+"""``ovde sweep``: the spec's expansion, the shipped suites, bad input, and end-to-end sweeps on
+the local pool and on a real local Ray cluster, with workers SIGKILLed before and after their
+first checkpoint. Every end-to-end run is compared row by row (all columns but wall_s) with an
+uninterrupted run of the same seed: GridChaos runs resume exactly (docs/runs.md)."""
+
+from __future__ import annotations
+
+import ast
+import csv
+import json
+import os
+import shutil
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from ovde import sweep as lib
+from ovde.checkpoint import latest_checkpoint
+from ovde.cli import main
+
+TINY = {"hidden_sizes": [16, 16], "n_quantiles": 4, "batch_size": 16, "learning_starts": 50,
+        "steps_per_epoch": 100, "eval_episodes": 1, "checkpoint_every": 1}
+TINY_SPEC = {"algos": ["dsac", "ovde_g"], "envs": ["ovde/GridChaos-v0"], "seeds": [0, 1],
+             "set": TINY, "budget": 300}
+RUN_IDS = ["dsac__GridChaos-v0__s0", "ovde_g__GridChaos-v0__s0",
+           "dsac__GridChaos-v0__s1", "ovde_g__GridChaos-v0__s1"]
+
+
+def _spec() -> lib.SweepSpec:
+    return lib.spec_from_dict(json.loads(json.dumps(TINY_SPEC)))
+
+
+def _metrics(run_dir: Path) -> list[dict[str, str]]:
+    """metrics.csv as written (repr of each float), without the wall_s column."""
+    with (run_dir / "metrics.csv").open() as fh:
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(fh)]
+
+
+def _assert_same_as_reference(sweep_dir: Path, reference: Path) -> None:
+    for run_id in RUN_IDS:
+        rows = _metrics(sweep_dir / "runs" / run_id)
+        # 300 steps / 100 per epoch = 3 epochs: each exactly once, in order.
+        assert [(r["epoch"], r["env_steps"]) for r in rows] == [
+            ("1.0", "100.0"), ("2.0", "200.0"), ("3.0", "300.0")], run_id
+        assert rows == _metrics(reference / "runs" / run_id), run_id
+        assert (sweep_dir / "runs" / run_id / "summary.json").exists()
+
+
+def _snapshot(folder: Path) -> dict[str, tuple[bytes, int]]:
+    return {str(p.relative_to(folder)): (p.read_bytes(), p.stat().st_mtime_ns)
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _one_error_line(capsys, *needles: str) -> str:
+    err = capsys.readouterr().err
+    assert err.startswith("ovde: error:"), err
+    assert err.count("\n") == 1, err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+# -- the spec ------------------------------------------------------------------------------------
+def test_expand_gives_readable_ids_in_order_and_applies_settings_in_order():
+    spec = lib.spec_from_dict({
+        "preset": "paper-gridchaos", "algos": "ovde_g,dsac", "seeds": "3-4",
+        "envs": ["ovde/GridChaos-v0"],
+        "grid": {"ovd.explore_step": [0.01, 0.1], "env_kwargs.noise": ["S", "F"]},
+        "set": {"ovd": {"beta": 2.4}, "batch_size": 64}, "budget": 5000})
+    plans = lib.expand(spec)
+    # 2 algos x 1 env x (2 x 2) grid x 2 seeds = 16 runs; seed outermost, algo innermost.
+    assert len(plans) == 16
+    assert [p.run_id for p in plans[:3]] == [
+        "ovde_g__GridChaos-v0__explore_step=0.01__noise=S__s3",
+        "dsac__GridChaos-v0__explore_step=0.01__noise=S__s3",
+        "ovde_g__GridChaos-v0__explore_step=0.01__noise=F__s3"]
+    assert plans[-1].run_id == "dsac__GridChaos-v0__explore_step=0.1__noise=F__s4"
+    cfg = plans[2].config
+    assert (cfg.algo, cfg.seed, cfg.env_id) == ("ovde_g", 3, "ovde/GridChaos-v0")
+    assert cfg.ovd.explore_step == 0.01 and cfg.env_kwargs == {"noise": "F"}
+    assert cfg.ovd.beta == 2.4 and cfg.batch_size == 64
+    assert cfg.total_steps == 5000              # budget over the preset's 125000
+    assert cfg.steps_per_epoch == 100 and cfg.buffer_size == 100_000   # the preset
+    assert cfg.torch_threads == 1               # the sweep's default (DEFAULT_TORCH_THREADS)
+    assert plans[2].grid == {"ovd.explore_step": 0.01, "env_kwargs.noise": "F"}
+    # --set torch_threads wins over the sweep's default.
+    two = lib.spec_from_dict({"algos": ["sac"], "seeds": [0], "set": {"torch_threads": 2}})
+    assert lib.expand(two)[0].config.torch_threads == 2
+
+
+def test_grid_keys_sharing_a_last_component_keep_their_full_names():
+    spec = lib.spec_from_dict({"algos": ["dsac_rnd"], "seeds": [0], "grid": {
+        "lr": [0.001], "rnd.lr": [0.01]}})
+    assert lib.expand(spec)[0].run_id == "dsac_rnd__GridChaos-v0__lr=0.001__rnd.lr=0.01__s0"
+
+
+@pytest.mark.parametrize("text,seeds", [
+    ("0-4", (0, 1, 2, 3, 4)), ("0,2,5", (0, 2, 5)), ("7", (7,)), (3, (3,)), ([1, 0], (1, 0)),
+    (" 2 - 3 ", (2, 3))])
+def test_parse_seeds(text, seeds):
+    assert lib.parse_seeds(text) == seeds
+
+
+@pytest.mark.parametrize("text", ["4-0", "a", "1,,2", "-1", [], [1, 1], True, "0-2,5"])
+def test_parse_seeds_rejects(text):
+    with pytest.raises(lib.ConfigError, match="seeds="):
+        lib.parse_seeds(text)
+
+
+def test_flags_over_a_suite():
+    spec = lib.spec_with_flags(lib.load_suite("table5"), seeds="0-1", budget=2000,
+                               grid=["env_kwargs.noise=S,A"], sets=["ovd.beta=1.5"],
+                               algos="dsac,ovde_g")
+    plans = lib.expand(spec)
+    assert len(plans) == 2 * 2 * 2              # seeds x noise rows x algos
+    assert plans[0].run_id == "dsac__GridChaos-v0__noise=S__s0"
+    assert {p.config.total_steps for p in plans} == {2000}
+    assert {p.config.ovd.beta for p in plans} == {1.5}
+
+
+def test_suites_match_the_papers_studies():
+    assert lib.suite_names() == ["fig4c", "fig6", "table3", "table5", "table6"]
+    t5 = lib.expand(lib.spec_from_dict(lib.load_suite("table5")))
+    assert len(t5) == 6 * 4 * 5                 # rows S, A-E x 4 algorithms x 5 seeds
+    assert {p.config.env_kwargs["noise"] for p in t5} == set("SABCDE")
+    assert {p.algo for p in t5} == {"dsac", "ovde_g", "ovde_q", "doac"}
+    assert {p.config.total_steps for p in t5} == {125_000}     # 1250 epochs x 100 steps
+    t6 = lib.expand(lib.spec_from_dict(lib.load_suite("table6")))
+    assert len(t6) == 5 * 6 * 5                 # rows F-J x 6 algorithms x 5 seeds
+    assert {p.config.env_kwargs["noise"] for p in t6} == set("FGHIJ")
+    assert {"ovde_g_mean", "ovde_q_mean"} <= {p.algo for p in t6}
+    pytest.importorskip("mujoco")
+    t3 = lib.expand(lib.spec_from_dict(lib.load_suite("table3")))
+    assert len(t3) == 5 * 5 * 5                 # 5 noisy tasks x 5 algorithms x 5 seeds
+    steps = {p.env: p.config.total_steps for p in t3}
+    # Table 3's epochs x 100 steps (horizon 100): 2500, 1250, 1250, 1250, 300 epochs.
+    assert steps == {"NoisyAnt-v0": 250_000, "NoisyHalfCheetah-v0": 125_000,
+                     "NoisyHopper-v0": 125_000, "NoisyPusher-v0": 125_000,
+                     "NoisyInvertedDoublePendulum-v0": 30_000}
+    assert {p.config.env_kwargs["horizon"] for p in t3} == {100}
+    f4 = lib.expand(lib.spec_from_dict(lib.load_suite("fig4c")))
+    assert sorted({p.config.ovd.explore_step for p in f4}) == [
+        0.0005, 0.01, 0.025, 0.05, 0.075, 0.1, 0.25, 0.4, 0.8]    # Fig. 4's caption
+    assert len(f4) == 9 * 5 and {p.config.env_id for p in f4} == {"ovde/NoisyAnt-v0"}
+    f6 = lib.expand(lib.spec_from_dict(lib.load_suite("fig6")))
+    assert [p.algo for p in f6] == ["sac", "dsac", "doac", "ovde_g", "ovde_q"]
+    assert {p.seed for p in f6} == {0}          # "1 trial of each algorithm" (App. E.1)
+
+
+def test_index_is_always_readable_while_it_is_rewritten(tmp_path):
+    path = tmp_path / "sweep.json"
+    lib.write_index(path, {"n": 0, "pad": "x" * 50_000})
+    errors, reads, stop = [], [0], threading.Event()
+
+    def reader():
+        while not stop.is_set():
+            try:
+                json.loads(path.read_text())
+                reads[0] += 1
+            except ValueError as exc:
+                errors.append(exc)
+
+    t = threading.Thread(target=reader)
+    t.start()
+    for i in range(200):
+        lib.write_index(path, {"n": i, "pad": "x" * (50_000 + i)})
+    stop.set()
+    t.join()
+    assert errors == [] and reads[0] > 0
+    assert json.loads(path.read_text())["n"] == 199
+    assert [p.name for p in tmp_path.iterdir()] == ["sweep.json"]    # no temporary left
+
+
+def test_the_cli_module_imports_nothing_heavy_at_module_level():
+    tree = ast.parse(Path(sys.modules["ovde.commands.sweep"].__file__).read_text())
+    names = set()
+    for node in tree.body:
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            names.add((node.module or "").split(".")[0])
+    assert names == {"__future__", "argparse", "sys", "importlib"}
+
+
+# -- bad input -----------------------------------------------------------------------------------
+TINY_FLAGS = ["--set", "hidden_sizes=[16,16]", "--set", "learning_starts=50", "--budget", "300"]
+
+
+@pytest.mark.parametrize("args,needles", [
+    (["--suite", "table99"], ["--suite 'table99'", "unknown suite", "table5"]),
+    (["--algos", "dsac,ppo"], ["algo='ppo'", "unknown algorithm"]),
+    (["--algos", "dsac", "--set", "ovd.betta=1"], ["unknown setting 'ovd.betta'"]),
+    (["--algos", "dsac", "--grid", "nope=1,2"], ["unknown setting 'nope'"]),
+    (["--algos", "dsac", "--grid", "ovd.explore_step="], ["--grid", "non-empty"]),
+    (["--algos", "dsac", "--envs", "ovde/NoSuch-v0"], ["env_id='ovde/NoSuch-v0'"]),
+    (["--algos", "dsac", "--seeds", "5-1"], ["seeds='5-1'"]),
+    (["--algos", "dsac", "--budget", "40", "--set", "learning_starts=50"],
+     ["budget=40", "learning_starts"]),
+    ([], ["--algos is required"]),
+    (["--suite", "table5", "--spec", "x.yaml"], None),   # argparse: mutually exclusive
+])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, args, needles):
+    sweep_dir = tmp_path / "sweep"
+    if needles is None:
+        with pytest.raises(SystemExit) as exc:
+            main(["sweep", str(sweep_dir), *args])
+        assert exc.value.code == 2
+    else:
+        assert main(["sweep", str(sweep_dir), *TINY_FLAGS, *args]) == 2
+        _one_error_line(capsys, *needles)
+    assert not sweep_dir.exists()
+
+
+@pytest.mark.parametrize("text,needles", [
+    ("algos: [dsac\n", ["not valid YAML"]),
+    ("algos: [dsac]\nseed: [0]\n", ["unknown key 'seed'", "seeds"]),
+    ("envs: [ovde/GridChaos-v0]\n", ["'algos' is required"]),
+    ("algos: [dsac]\ngrid: {ovd.beta: 1.0}\n", ["grid ovd.beta=1.0", "list"]),
+    ("- dsac\n", ["expected a mapping"]),
+    ("algos: [dsac]\nenvs: [{env_id: ovde/GridChaos-v0, sett: {}}]\n", ["unknown key 'sett'"]),
+])
+def test_malformed_spec_file(tmp_path, capsys, text, needles):
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(text)
+    sweep_dir = tmp_path / "sweep"
+    assert main(["sweep", str(sweep_dir), "--spec", str(spec)]) == 2
+    _one_error_line(capsys, *needles)
+    assert not sweep_dir.exists()
+
+
+def test_missing_ray_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)     # `import ray` raises ImportError
+    assert main(["sweep", str(tmp_path / "s"), "--algos", "dsac", "--backend", "ray",
+                 *TINY_FLAGS]) == 2
+    _one_error_line(capsys, "pip install 'ovde[ray]'")
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_non_empty_directory_without_an_index_is_refused_and_untouched(tmp_path, capsys):
+    sweep_dir = tmp_path / "sweep"
+    sweep_dir.mkdir()
+    (sweep_dir / "notes.txt").write_text("precious\n")
+    before = _snapshot(sweep_dir)
+    assert main(["sweep", str(sweep_dir), "--algos", "dsac", *TINY_FLAGS]) == 2
+    _one_error_line(capsys, "has no sweep.json")
+    assert _snapshot(sweep_dir) == before
+
+
+# -- end to end ----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> dict:
+    """The tiny sweep, uninterrupted, on the local pool (2 workers), while a thread reads the
+    index every few milliseconds."""
+    sweep_dir = tmp_path_factory.mktemp("reference") / "sweep"
+    seen, errors, stop = set(), [], threading.Event()
+
+    def reader():
+        while not stop.is_set():
+            try:
+                index = json.loads((sweep_dir / "sweep.json").read_text())
+            except FileNotFoundError:
+                continue
+            except ValueError as exc:
+                errors.append(exc)
+                continue
+            seen.update(r["status"] for r in index["runs"].values())
+            time.sleep(0.005)   # leave the CPU to the workers
+
+    t = threading.Thread(target=reader)
+    t.start()
+    try:
+        result = lib.run_sweep(sweep_dir, _spec(), workers=2, quiet=True)
+    finally:
+        stop.set()
+        t.join()
+    return {"dir": sweep_dir, "result": result, "seen": seen, "errors": errors}
+
+
+@pytest.mark.slow
+def test_local_sweep_writes_ordinary_run_dirs_and_an_index(reference, capsys):
+    sweep_dir, result = reference["dir"], reference["result"]
+    assert result.ok and result.counts == {"pending": 0, "running": 0, "done": 4, "failed": 0}
+    index = lib.read_index(sweep_dir)
+    assert list(index["runs"]) == RUN_IDS
+    assert index["spec"] == json.loads(json.dumps(_spec().to_dict()))
+    for run_id, r in index["runs"].items():
+        assert r["status"] == "done" and r["error"] is None and r["attempts"] == 1
+        assert r["host"] and r["start"] <= r["end"]
+        files = {p.name for p in (sweep_dir / "runs" / run_id).iterdir()}
+        assert {"config.yaml", "metrics.csv", "summary.json", "checkpoints"} <= files
+        summary = json.loads((sweep_dir / "runs" / run_id / "summary.json").read_text())
+        assert r["final_eval_return"] == summary["final_eval_return"]
+        assert summary["env_steps"] == 300
+    _assert_same_as_reference(sweep_dir, sweep_dir)       # 3 rows each, in order
+    # The index was read while the sweep ran: always valid JSON, seen before and after.
+    assert reference["errors"] == [] and {"pending", "done"} <= reference["seen"]
+
+    # Rerunning the same command skips every finished run and changes none of its files.
+    runs_before = _snapshot(sweep_dir / "runs")
+    capsys.readouterr()
+    assert main(["sweep", str(sweep_dir), "--spec", str(_write_spec(sweep_dir.parent))]) == 0
+    out = capsys.readouterr().out
+    assert "4 runs, 4 done (4 already finished), 0 failed" in out
+    assert _snapshot(sweep_dir / "runs") == runs_before
+
+
+def _write_spec(folder: Path, **changes) -> Path:
+    import yaml
+
+    path = folder / "spec.yaml"
+    path.write_text(yaml.safe_dump({**TINY_SPEC, **changes}))
+    return path
+
+
+@pytest.mark.slow
+def test_a_directory_of_another_spec_is_refused_and_untouched(reference, tmp_path, capsys):
+    sweep_dir = tmp_path / "sweep"
+    shutil.copytree(reference["dir"], sweep_dir)
+    before = _snapshot(sweep_dir)
+    assert main(["sweep", str(sweep_dir), "--spec", str(_write_spec(tmp_path, seeds=[0, 1, 2]))
+                 ]) == 2
+    _one_error_line(capsys, "different spec", "differs in: seeds")
+    assert main(["sweep", str(sweep_dir), "--algos", "dsac", "--seeds", "0-1"]) == 2
+    _one_error_line(capsys, "different spec")
+    assert _snapshot(sweep_dir) == before
+
+
+@pytest.mark.slow
+def test_local_sweep_with_a_killed_worker_resumes_to_identical_metrics(reference, tmp_path,
+                                                                       monkeypatch):
+    """One worker, so the order is fixed: dsac s0, ovde_g s0, dsac s1, ovde_g s1."""
+    kills = tmp_path / "kills"
+    kills.mkdir()
+    monkeypatch.setenv(lib.KILL_ENV, str(kills))
+    sweep_dir = tmp_path / "sweep"
+    runs = sweep_dir / "runs"
+
+    # 1: ovde_g s0 is SIGKILLed at the end of epoch 2, after epoch 1's checkpoint.
+    (kills / "ovde_g__GridChaos-v0__s0@2").touch()
+    first = lib.run_sweep(sweep_dir, _spec(), workers=1, quiet=True)
+    assert not first.ok and list(kills.iterdir()) == []        # the kill happened
+    killed = first.index["runs"]["ovde_g__GridChaos-v0__s0"]
+    assert killed["status"] == "failed" and "worker process" in killed["error"]
+    assert first.index["runs"]["dsac__GridChaos-v0__s0"]["status"] == "done"
+    assert latest_checkpoint(runs / "ovde_g__GridChaos-v0__s0" / "checkpoints")[1][
+        "env_steps"] == 100
+    assert len(_metrics(runs / "ovde_g__GridChaos-v0__s0")) == 2   # a row past the checkpoint
+
+    # 2: rerun; ovde_g s0 resumes from step 100; dsac s1 is killed at the end of epoch 1,
+    # before its first checkpoint (metrics.csv has a row, checkpoints/ no manifest).
+    (kills / "dsac__GridChaos-v0__s1@1").touch()
+    second = lib.run_sweep(sweep_dir, _spec(), workers=1, quiet=True)
+    assert not second.ok and list(kills.iterdir()) == []
+    assert second.skipped == ["dsac__GridChaos-v0__s0"]
+    assert second.index["runs"]["ovde_g__GridChaos-v0__s0"]["status"] == "done"
+    assert second.index["runs"]["ovde_g__GridChaos-v0__s0"]["resumed_from"] == 100
+    assert second.index["runs"]["dsac__GridChaos-v0__s1"]["status"] == "failed"
+    assert latest_checkpoint(runs / "dsac__GridChaos-v0__s1" / "checkpoints") is None
+    assert len(_metrics(runs / "dsac__GridChaos-v0__s1")) == 1
+
+    # 3: rerun; dsac s1 is cleared and starts fresh; everything completes.
+    third = lib.run_sweep(sweep_dir, _spec(), workers=1, quiet=True)
+    assert third.ok
+    assert third.index["runs"]["dsac__GridChaos-v0__s1"]["resumed_from"] is None
+    assert third.index["runs"]["dsac__GridChaos-v0__s1"]["attempts"] == 3
+    _assert_same_as_reference(sweep_dir, reference["dir"])
+
+
+@pytest.fixture(scope="module")
+def ray_cluster(tmp_path_factory):
+    """A real local Ray cluster (raylet, GCS and worker processes; not local mode) with two
+    CPUs. Its workers inherit the environment, so the kill folder is set before it starts."""
+    ray = pytest.importorskip("ray")
+    kills = tmp_path_factory.mktemp("ray_kills")
+    old = os.environ.get(lib.KILL_ENV)
+    os.environ[lib.KILL_ENV] = str(kills)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             object_store_memory=100 * 1024**2)
+    try:
+        yield kills
+    finally:
+        ray.shutdown()
+        if old is None:
+            os.environ.pop(lib.KILL_ENV, None)
+        else:
+            os.environ[lib.KILL_ENV] = old
+
+
+@pytest.mark.slow
+def test_ray_sweep_gives_the_same_metrics_as_the_local_pool(reference, ray_cluster, tmp_path):
+    sweep_dir = tmp_path / "sweep"
+    result = lib.run_sweep(sweep_dir, _spec(), backend="ray", quiet=True)
+    assert result.ok and result.index["backend"] == "ray"
+    assert result.index["ray"]["cluster_cpus"] == 2
+    _assert_same_as_reference(sweep_dir, reference["dir"])
+
+
+@pytest.mark.slow
+def test_ray_retries_a_killed_worker_and_the_task_resumes(reference, ray_cluster, tmp_path):
+    kills = ray_cluster
+    # ovde_g s0 dies after its first checkpoint (end of epoch 2), dsac s1 before it (epoch 1).
+    (kills / "ovde_g__GridChaos-v0__s0@2").touch()
+    (kills / "dsac__GridChaos-v0__s1@1").touch()
+    sweep_dir = tmp_path / "sweep"
+    result = lib.run_sweep(sweep_dir, _spec(), backend="ray", quiet=True)
+    assert list(kills.iterdir()) == []                 # both workers killed themselves
+    assert result.ok                                  # Ray retried both tasks: one call
+    runs = result.index["runs"]
+    assert all(r["attempts"] == 1 for r in runs.values())   # no retry loop of ours
+    assert runs["ovde_g__GridChaos-v0__s0"]["resumed_from"] == 100
+    assert runs["dsac__GridChaos-v0__s1"]["resumed_from"] is None
+    _assert_same_as_reference(sweep_dir, reference["dir"])
