@@ -676,10 +676,11 @@ class _Sweep:
             entry = {"algo": p.algo, "env": p.env, "env_id": p.config.env_id, "seed": p.seed,
                      "grid": p.grid, "status": "pending", "host": None, "start": None,
                      "end": None, "wall_s": None, "final_eval_return": None, "error": None,
-                     "attempts": int(prev.get("attempts", 0))}
+                     "attempts": int(prev.get("attempts", 0)), "resumed_from": None}
             summary = _finished(self.run_dir(p.run_id))
             if summary is not None:
-                entry.update({k: prev.get(k) for k in ("host", "start", "end") if k in prev})
+                entry.update({k: prev[k] for k in ("host", "start", "end", "resumed_from")
+                              if k in prev})
                 entry.update(status="done", wall_s=summary.get("wall_s"),
                              final_eval_return=summary.get("final_eval_return"))
                 self.skipped.append(p.run_id)
@@ -831,19 +832,23 @@ def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         futures = {pool.submit(run_task, t): t["run_id"] for t in tasks}
         pending = set(futures)
-        while pending:
-            done, pending = cf.wait(pending, timeout=0.5, return_when=cf.FIRST_COMPLETED)
-            for fut in done:
-                run_id = futures[fut]
-                try:
-                    sweep.finish(fut.result())
-                except BrokenProcessPool:
-                    sweep.fail(run_id, "interrupted: a worker process of the pool died "
-                                       "(killed or out of memory); rerun the same command to "
-                                       "resume")
-                except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
-                    sweep.fail(run_id, _one_line(exc))
-            sweep.poll_running(futures[f] for f in pending)
+        try:
+            while pending:
+                done, pending = cf.wait(pending, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    run_id = futures[fut]
+                    try:
+                        sweep.finish(fut.result())
+                    except BrokenProcessPool:
+                        sweep.fail(run_id, "interrupted: a worker process of the pool died "
+                                           "(killed or out of memory); rerun the same command "
+                                           "to resume")
+                    except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
+                        sweep.fail(run_id, _one_line(exc))
+                sweep.poll_running(futures[f] for f in pending)
+        except KeyboardInterrupt:  # start nothing more; Ctrl-C also stopped the workers' runs
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
 
 
 def _import_ray() -> Any:
@@ -876,14 +881,19 @@ def _run_ray(ray: Any, sweep: _Sweep, tasks: list[dict[str, Any]], address: str 
                                  max_retries=max_retries, retry_exceptions=False).remote(t)
             refs[ref] = t["run_id"]
         pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
-            for ref in done:
-                try:
-                    sweep.finish(ray.get(ref))
-                except ray.exceptions.RayError as exc:  # the worker died max_retries + 1 times
-                    sweep.fail(refs[ref], _one_line(exc).splitlines()[0][:500])
-            sweep.poll_running(refs[r] for r in pending)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
+                for ref in done:
+                    try:
+                        sweep.finish(ray.get(ref))
+                    except ray.exceptions.RayError as exc:  # died max_retries + 1 times
+                        sweep.fail(refs[ref], _one_line(exc)[:500])
+                sweep.poll_running(refs[r] for r in pending)
+        except KeyboardInterrupt:  # cancelled tasks are not retried
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
     finally:
         if started:
             ray.shutdown()
