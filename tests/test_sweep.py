@@ -281,6 +281,7 @@ def reference(tmp_path_factory) -> dict:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
 def test_local_sweep_writes_ordinary_run_dirs_and_an_index(reference, capsys):
     sweep_dir, result = reference["dir"], reference["result"]
     assert result.ok and result.counts == {"pending": 0, "running": 0, "done": 4, "failed": 0}
@@ -317,6 +318,7 @@ def _write_spec(folder: Path, **changes) -> Path:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
 def test_a_directory_of_another_spec_is_refused_and_untouched(reference, tmp_path, capsys):
     sweep_dir = tmp_path / "sweep"
     shutil.copytree(reference["dir"], sweep_dir)
@@ -330,6 +332,7 @@ def test_a_directory_of_another_spec_is_refused_and_untouched(reference, tmp_pat
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
 def test_local_sweep_with_a_killed_worker_resumes_to_identical_metrics(reference, tmp_path,
                                                                        monkeypatch):
     """One worker, so the order is fixed: dsac s0, ovde_g s0, dsac s1, ovde_g s1."""
@@ -391,6 +394,7 @@ def ray_cluster(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
 def test_ray_sweep_gives_the_same_metrics_as_the_local_pool(reference, ray_cluster, tmp_path):
     sweep_dir = tmp_path / "sweep"
     result = lib.run_sweep(sweep_dir, _spec(), backend="ray", quiet=True)
@@ -400,6 +404,7 @@ def test_ray_sweep_gives_the_same_metrics_as_the_local_pool(reference, ray_clust
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
 def test_ray_retries_a_killed_worker_and_the_task_resumes(reference, ray_cluster, tmp_path):
     kills = ray_cluster
     # ovde_g s0 dies after its first checkpoint (end of epoch 2), dsac s1 before it (epoch 1).
@@ -414,3 +419,27 @@ def test_ray_retries_a_killed_worker_and_the_task_resumes(reference, ray_cluster
     assert runs["ovde_g__GridChaos-v0__s0"]["resumed_from"] == 100
     assert runs["dsac__GridChaos-v0__s1"]["resumed_from"] is None
     _assert_same_as_reference(sweep_dir, reference["dir"])
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
+def test_a_failed_run_is_one_line_in_the_index_and_the_sweep_goes_on(ray_cluster, tmp_path,
+                                                                     capsys):
+    torch = pytest.importorskip("torch")
+    if torch.cuda.is_available():
+        pytest.skip("needs a machine without a GPU (the failing run asks for cuda)")
+    sweep_dir = tmp_path / "sweep"
+    code = main(["sweep", str(sweep_dir), "--algos", "dsac", "--seeds", "0",
+                 "--grid", "device=cpu,cuda", "--backend", "ray", "--gpus-per-run", "0",
+                 *TINY_FLAGS, "--set", "steps_per_epoch=100", "--set", "eval_episodes=1"])
+    assert code == 1                               # a run failed: non-zero, not bad input
+    out = capsys.readouterr().out
+    bad, good = "dsac__GridChaos-v0__device=cuda__s0", "dsac__GridChaos-v0__device=cpu__s0"
+    assert f"failed  {bad}  ConfigError: device='cuda': no CUDA device" in out
+    assert f"done    {good}" in out
+    assert "1 done, 1 failed" in out.splitlines()[-1]
+    runs = lib.read_index(sweep_dir)["runs"]
+    assert runs[good]["status"] == "done"
+    assert runs[bad]["status"] == "failed" and "\n" not in runs[bad]["error"]
+    assert runs[bad]["error"].startswith("ConfigError: device='cuda'")
+    assert "Traceback" in (sweep_dir / "errors" / f"{bad}.txt").read_text()
