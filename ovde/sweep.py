@@ -30,7 +30,7 @@ import socket
 import sys
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -519,20 +519,25 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _kill_hook(run_id: str) -> Callable[[Any, dict[str, float]], None] | None:
+def _kill_hook(run_id: str) -> list[Any]:
+    """The tests' fault injection: with ``OVDE_SWEEP_TEST_KILL_DIR`` set, a callback that
+    SIGKILLs the worker at the end of epoch E when a marker file ``<run_id>@E`` exists there
+    (it is removed first, so the rerun goes on)."""
     folder = os.environ.get(KILL_ENV)
     if not folder:
-        return None
+        return []
+    from ovde.callbacks import Callback
 
-    def on_epoch(_trainer: Any, row: dict[str, float]) -> None:
-        marker = Path(folder) / f"{run_id}@{int(row['epoch'])}"
-        try:
-            marker.unlink()
-        except FileNotFoundError:
-            return
-        os.kill(os.getpid(), signal.SIGKILL)
+    class KillAtEpoch(Callback):
+        def on_epoch_end(self, trainer: Any, row: dict[str, float]) -> None:
+            marker = Path(str(folder)) / f"{run_id}@{int(row['epoch'])}"
+            try:
+                marker.unlink()
+            except FileNotFoundError:
+                return
+            os.kill(os.getpid(), signal.SIGKILL)
 
-    return on_epoch
+    return [KillAtEpoch()]
 
 
 def _finished(run_dir: Path) -> dict[str, Any] | None:
@@ -562,8 +567,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
                 out["resumed_from"] = int(found[1]["env_steps"])
             elif run_dir.exists():  # killed before its first checkpoint: start again
                 shutil.rmtree(run_dir)
-            train_run(config, run_dir, _kill_hook(task["run_id"]), resume=found is not None,
-                      progress="none", handle_signals=False)
+            train_run(config, run_dir, resume=found is not None,
+                      callbacks=_kill_hook(task["run_id"]), progress="none",
+                      handle_signals=False)
             summary = _finished(run_dir) or {}
         out.update(status="done", final_eval_return=summary.get("final_eval_return"),
                    wall_s=summary.get("wall_s"), env_steps=summary.get("env_steps"),
