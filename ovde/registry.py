@@ -177,6 +177,9 @@ register_algorithm("ovde_g", "dsac", "ovd", {"ovd.z_pi": "gaussian", "ovd.pessim
                    "OVD-Explorer, Gaussian Z^pi (Eq. 13)")
 register_algorithm("ovde_q", "dsac", "ovd", {"ovd.z_pi": "quantile", "ovd.pessimistic": True},
                    "OVD-Explorer, quantile Z^pi (Eq. 14)")
+register_algorithm("ovde_g_full", "dsac", "ovd",
+                   {"ovd.z_pi": "gaussian", "ovd.pessimistic": True, "ovd.ovd_gradient": "full"},
+                   "OVD-Explorer, Gaussian Z^pi, the full gradient of Eq. 9 instead of Eq. 17")
 register_algorithm("ovde_g_mean", "dsac", "ovd",
                    {"ovd.z_pi": "gaussian", "ovd.pessimistic": False},
                    "OVDE_G(mean) / OVDE(M) ablation (Appendix E.4, E.8)")
