@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ovde.config import ConfigError
 from ovde.errors import NonFiniteError
 
 if TYPE_CHECKING:
@@ -239,8 +240,6 @@ class TensorBoard(Callback):
     @staticmethod
     def writer_class() -> Any:
         """torch's SummaryWriter, or ConfigError with the install command."""
-        from ovde.config import ConfigError
-
         try:
             from torch.utils.tensorboard import SummaryWriter
         except ImportError:
@@ -310,22 +309,118 @@ def position_spec(env: Any) -> tuple[tuple[int, int], tuple[tuple[float, float],
     return dims, bounds
 
 
+@dataclass
+class VisitWindows:
+    """State-visit counts per window of ``window`` env steps, stored sparsely.
+
+    Window k holds the steps k * window + 1 .. (k + 1) * window (env steps counted from 1, the
+    position of the state each action was taken in). Closed windows are kept as the flat
+    indices ``ix * bins + iy`` of their visited cells and those cells' counts, concatenated;
+    window k's entries are ``cells[offsets[k]:offsets[k + 1]]``. ``partial`` is the window in
+    progress (dense). Memory: 8 bytes (int32 cell + int32 count) per visited cell per window,
+    so at most 8 * min(window, bins**2) bytes per window and 8 bytes per env step in all;
+    one GridChaos run of 125,000 steps with window 1000 keeps at most 1 MB (~0.3 MB measured,
+    docs/inspect.md).
+    """
+
+    window: int
+    bins: int
+    extent: tuple[float, float, float, float]
+    """(x0, x1, y0, y1): the position bounds the grid covers."""
+    cells: np.ndarray
+    """int32 [nnz] flat cell index ix * bins + iy."""
+    counts: np.ndarray
+    """int32 [nnz] visits of that cell in its window."""
+    offsets: np.ndarray
+    """int64 [closed windows + 1]."""
+    partial: np.ndarray
+    """int64 [bins, bins] the window in progress."""
+    env_steps: int
+    """Steps recorded: closed windows * window + the partial window's visits."""
+
+    @property
+    def closed(self) -> int:
+        return int(self.offsets.shape[0] - 1)
+
+    def dense(self, k: int) -> np.ndarray:
+        """Window k's counts [bins, bins] (``counts[ix, iy]``); k == closed is ``partial``."""
+        if k == self.closed:
+            return self.partial.copy()
+        out = np.zeros(self.bins * self.bins, dtype=np.int64)
+        lo, hi = int(self.offsets[k]), int(self.offsets[k + 1])
+        np.add.at(out, self.cells[lo:hi], self.counts[lo:hi])
+        return out.reshape(self.bins, self.bins)
+
+    def between(self, start: int, stop: int) -> np.ndarray:
+        """The visits of env steps start + 1 .. stop [bins, bins]: the windows from
+        start / window to stop / window (the partial window when ``stop`` is the last
+        recorded step). ``start`` and ``stop`` must be window boundaries (or ``stop`` =
+        ``env_steps``); ConfigError naming the nearest ones otherwise."""
+        w = self.window
+        if w <= 0:
+            raise ConfigError("this run kept no visit windows (visit_window=0); only the "
+                             "whole-run counts exist")
+        if not 0 <= start < stop <= self.env_steps:
+            raise ConfigError(f"--from {start} --to {stop}: need 0 <= from < to <= "
+                             f"{self.env_steps} (the steps recorded)")
+        for name, v in (("--from", start), ("--to", stop)):
+            if v % w and v != self.env_steps:
+                raise ConfigError(f"{name} {v}: visits are recorded per window of {w} env "
+                                 f"steps; use a multiple of {w} (e.g. {v // w * w} or "
+                                 f"{min(-(-v // w) * w, self.env_steps)})")
+        out = np.zeros((self.bins, self.bins), dtype=np.int64)
+        for k in range(start // w, -(-stop // w)):
+            out += self.dense(k)
+        return out
+
+    def total(self) -> np.ndarray:
+        """Every window plus the partial one: the whole-run counts."""
+        out = self.partial.astype(np.int64).ravel().copy()
+        np.add.at(out, self.cells, self.counts)
+        return out.reshape(self.bins, self.bins)
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """What ``state_visits_windows.npz`` holds (``from_arrays`` reads it back)."""
+        return {"window": np.array(self.window), "bins": np.array(self.bins),
+                "extent": np.array(self.extent, dtype=np.float64), "cells": self.cells,
+                "counts": self.counts, "offsets": self.offsets, "partial": self.partial,
+                "env_steps": np.array(self.env_steps)}
+
+    @classmethod
+    def from_arrays(cls, a: Any) -> VisitWindows:
+        ext = [float(v) for v in np.asarray(a["extent"])]
+        return cls(int(a["window"]), int(a["bins"]), (ext[0], ext[1], ext[2], ext[3]),
+                   np.asarray(a["cells"], dtype=np.int32),
+                   np.asarray(a["counts"], dtype=np.int32),
+                   np.asarray(a["offsets"], dtype=np.int64),
+                   np.asarray(a["partial"], dtype=np.int64), int(a["env_steps"]))
+
+
 class StateVisits(Callback):
     """Visits per cell of a ``bins`` x ``bins`` grid over the env's 2-D position, all training
     steps (the position of the state each action was taken in); at the end
-    ``state_visits.npy`` (``counts[ix, iy]``) and ``state_visits.png`` in the run directory.
+    ``state_visits.npy`` (``counts[ix, iy]``), ``state_visits.png`` and, with ``window`` > 0,
+    ``state_visits_windows.npz`` (``VisitWindows``: the counts per window of ``window`` env
+    steps, which add up to ``state_visits.npy``) in the run directory.
 
-    Memory: ``bins**2`` int64 counts (20 kB for 50 x 50), whatever the run's length.
+    Memory: ``bins**2`` int64 counts for the whole run and for the window in progress (20 kB
+    each for 50 x 50), plus the closed windows, sparse: 8 bytes per visited cell per window
+    (``VisitWindows``). Closing a window (every ``window`` steps) costs one pass over the
+    window's ``bins**2`` cells.
     """
 
-    def __init__(self, env: Any, bins: int = VISIT_BINS) -> None:
+    def __init__(self, env: Any, bins: int = VISIT_BINS, window: int = 0) -> None:
         spec = position_spec(env)
         if spec is None:
             raise ValueError("StateVisits needs an env with position_dims and position_bounds "
                              "(see ovde.callbacks.position_spec)")
         (self.ix, self.iy), ((self.x0, self.x1), (self.y0, self.y1)) = spec
         self.bins = int(bins)
+        self.window = int(window)
         self.counts = np.zeros((self.bins, self.bins), dtype=np.int64)
+        self.partial = np.zeros((self.bins, self.bins), dtype=np.int64)
+        self._cells: list[np.ndarray] = []
+        self._wcounts: list[np.ndarray] = []
         self.run_dir: Path | None = None
 
     def cell(self, obs: np.ndarray) -> tuple[int, int]:
@@ -339,7 +434,30 @@ class StateVisits(Callback):
         self.run_dir = run_dir
 
     def on_step(self, trainer: Trainer, step: Step) -> None:
-        self.counts[self.cell(step.obs)] += 1
+        c = self.cell(step.obs)
+        self.counts[c] += 1
+        if self.window:
+            self.partial[c] += 1
+            if trainer.env_steps % self.window == 0:
+                self._close_window()
+
+    def _close_window(self) -> None:
+        flat = self.partial.ravel()
+        nz = np.flatnonzero(flat)
+        self._cells.append(nz.astype(np.int32))
+        self._wcounts.append(flat[nz].astype(np.int32))
+        self.partial[...] = 0
+
+    def windows(self) -> VisitWindows:
+        """The per-window record so far (``VisitWindows``)."""
+        sizes = [len(c) for c in self._cells]
+        offsets = np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
+        cells = np.concatenate(self._cells) if self._cells else np.zeros(0, np.int32)
+        counts = np.concatenate(self._wcounts) if self._wcounts else np.zeros(0, np.int32)
+        steps = len(self._cells) * self.window + int(self.partial.sum())
+        return VisitWindows(self.window, self.bins, (self.x0, self.x1, self.y0, self.y1),
+                            cells.astype(np.int32), counts.astype(np.int32), offsets,
+                            self.partial.copy(), steps)
 
     def on_run_end(self, trainer: Trainer) -> None:
         if self.run_dir is None:
@@ -347,6 +465,9 @@ class StateVisits(Callback):
         from ovde import plots
 
         np.save(self.run_dir / "state_visits.npy", self.counts)
+        if self.window:
+            np.savez_compressed(self.run_dir / "state_visits_windows.npz",
+                                **self.windows().to_arrays())
         u = trainer.env.unwrapped
         plots.plot_state_visits(self.counts, self.run_dir / "state_visits.png",
                                 walls=getattr(u, "walls", ()), goal=getattr(u, "goal", None),
@@ -355,31 +476,72 @@ class StateVisits(Callback):
     def state_dict(self) -> dict[str, Any]:
         import torch
 
-        return {"counts": torch.from_numpy(self.counts.copy())}
+        w = self.windows()
+        return {"counts": torch.from_numpy(self.counts.copy()), "window": self.window,
+                "bins": self.bins, "extent": list(w.extent),
+                "window_cells": torch.from_numpy(w.cells), "window_counts":
+                torch.from_numpy(w.counts), "window_offsets": torch.from_numpy(w.offsets),
+                "partial": torch.from_numpy(w.partial)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.counts[...] = state["counts"].numpy()
+        if "window_offsets" not in state or int(state.get("window", 0)) != self.window:
+            if self.window:  # a checkpoint from before visit windows existed
+                import warnings
+
+                warnings.warn("the checkpoint holds no state-visit windows: this resumed run "
+                              "keeps only the whole-run visit counts", stacklevel=2)
+                self.window = 0
+            return
+        offsets = state["window_offsets"].numpy()
+        cells, counts = state["window_cells"].numpy(), state["window_counts"].numpy()
+        self._cells = [cells[a:b].copy() for a, b in zip(offsets[:-1], offsets[1:],
+                                                          strict=True)]
+        self._wcounts = [counts[a:b].copy() for a, b in zip(offsets[:-1], offsets[1:],
+                                                            strict=True)]
+        self.partial[...] = state["partial"].numpy()
+
+    @staticmethod
+    def windows_from_state(state: dict[str, Any]) -> VisitWindows | None:
+        """The ``VisitWindows`` in a checkpoint's StateVisits state (None if it kept none)."""
+        if "window_offsets" not in state or not int(state.get("window", 0)):
+            return None
+        ext = [float(v) for v in state["extent"]]
+        return VisitWindows(int(state["window"]), int(state["bins"]),
+                            (ext[0], ext[1], ext[2], ext[3]),
+                            state["window_cells"].numpy().astype(np.int32),
+                            state["window_counts"].numpy().astype(np.int32),
+                            state["window_offsets"].numpy().astype(np.int64),
+                            state["partial"].numpy().astype(np.int64),
+                            int(state["window_offsets"].shape[0] - 1) * int(state["window"])
+                            + int(state["partial"].sum()))
 
 
 # -- checkpoints -------------------------------------------------------------------------------
 class Checkpointer(Callback):
     """Writes ``trainer.state_dict()`` to ``folder`` every ``every_epochs`` epochs and whenever
     ``every_s`` seconds have passed since the last one (both checked at epoch ends; 0 turns
-    either off). ``save`` is also what ``ovde.train`` calls on a signal and at the end."""
+    either off), and at the end of the epochs that reach a step of ``keep_steps``, those kept
+    for good (``ovde.checkpoint``, kept.json). ``save`` is also what ``ovde.train`` calls on a
+    signal and at the end."""
 
-    def __init__(self, folder: Path, every_epochs: int = 0, every_s: float = 0.0) -> None:
+    def __init__(self, folder: Path, every_epochs: int = 0, every_s: float = 0.0,
+                 keep_steps: Iterable[int] = ()) -> None:
         self.folder = Path(folder)
         self.every_epochs, self.every_s = int(every_epochs), float(every_s)
+        self.keep_steps = frozenset(int(s) for s in keep_steps)
         self.last_step: int | None = None
         self.last_time = time.monotonic()
 
     def save(self, trainer: Trainer) -> Path | None:
-        """Write a checkpoint of ``trainer`` unless one of this step exists already."""
+        """Write a checkpoint of ``trainer`` unless one of this step exists already; kept
+        for good when the step is one of ``keep_steps``."""
         from ovde.checkpoint import save_checkpoint
 
         if self.last_step == trainer.env_steps:
             return None
-        path = save_checkpoint(self.folder, trainer.state_dict(), trainer.env_steps)
+        path = save_checkpoint(self.folder, trainer.state_dict(), trainer.env_steps,
+                               keep=trainer.env_steps in self.keep_steps)
         self.last_step, self.last_time = trainer.env_steps, time.monotonic()
         return path
 
@@ -393,5 +555,5 @@ class Checkpointer(Callback):
             return
         by_epoch = self.every_epochs and trainer.epoch % self.every_epochs == 0
         by_time = self.every_s and time.monotonic() - self.last_time >= self.every_s
-        if by_epoch or by_time:
+        if by_epoch or by_time or trainer.env_steps in self.keep_steps:
             self.save(trainer)

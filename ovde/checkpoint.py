@@ -9,6 +9,11 @@ manifest naming the newest complete one with its size and SHA-256. Writing (docs
 3. only then are older ``step_*.pt`` files deleted: until the new checkpoint is complete and
    named by the manifest, the previous one is still there and still named.
 
+A checkpoint saved with ``keep=True`` (``Config.keep_checkpoints``) is also entered, with its
+size and SHA-256, in a second manifest ``kept.json``, replaced the same way between steps 1
+and 2; step 3 never deletes a file that ``kept.json`` names. ``find_checkpoint`` finds the
+newest or a kept one by its env step.
+
 A crash at any point leaves a manifest naming a complete file. Loading checks the size and the
 checksum before reading, then reads with ``torch.load(weights_only=True)``: the restricted
 unpickler builds only tensors, containers and numbers, and refuses anything that would import
@@ -32,6 +37,8 @@ from ovde.errors import CheckpointError
 FORMAT = "ovde-checkpoint/1"
 """Written into every checkpoint; loading refuses other values."""
 MANIFEST = "latest.json"
+KEPT = "kept.json"
+"""The manifest of the checkpoints kept for good (``save_checkpoint(..., keep=True)``)."""
 
 
 def _fsync_dir(path: Path) -> None:
@@ -57,9 +64,11 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
     _fsync_dir(path.parent)
 
 
-def save_checkpoint(folder: Path, state: dict[str, Any], env_steps: int) -> Path:
+def save_checkpoint(folder: Path, state: dict[str, Any], env_steps: int,
+                    keep: bool = False) -> Path:
     """Write ``state`` as ``folder/step_<env_steps>.pt``, point the manifest at it, then delete
-    older checkpoints. Returns the new file's path."""
+    older checkpoints except the kept ones. ``keep``: enter it in ``kept.json`` first, so it
+    is never deleted. Returns the new file's path."""
     import io
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -70,11 +79,65 @@ def save_checkpoint(folder: Path, state: dict[str, Any], env_steps: int) -> Path
     _atomic_write_bytes(path, data)
     manifest = {"format": FORMAT, "file": path.name, "env_steps": int(env_steps),
                 "size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    kept = kept_checkpoints(folder)
+    if keep:
+        kept = [m for m in kept if m["file"] != path.name] + [manifest]
+        kept.sort(key=lambda m: int(m["env_steps"]))
+        _atomic_write_bytes(folder / KEPT, (json.dumps(
+            {"format": FORMAT, "checkpoints": kept}, indent=1) + "\n").encode())
     _atomic_write_bytes(folder / MANIFEST, (json.dumps(manifest, indent=1) + "\n").encode())
+    keep_names = {path.name, *(m["file"] for m in kept)}
     for old in folder.glob("step_*.pt"):
-        if old.name != path.name:
+        if old.name not in keep_names:
             old.unlink(missing_ok=True)
     return path
+
+
+def _check_entry(mpath: Path, entry: Any) -> dict[str, Any]:
+    """A manifest entry with a plain ``step_*`` file name, or CheckpointError."""
+    try:
+        name = entry["file"]
+        if not isinstance(name, str) or "/" in name or not name.startswith("step_"):
+            raise ValueError(f"bad file name {name!r}")
+        int(entry["env_steps"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{mpath}: corrupted checkpoint manifest ({exc})") from None
+    return dict(entry)
+
+
+def kept_checkpoints(folder: Path) -> list[dict[str, Any]]:
+    """The manifests (file, env_steps, size, sha256) of the kept checkpoints, oldest first;
+    [] when none was kept."""
+    mpath = folder / KEPT
+    if not mpath.exists():
+        return []
+    try:
+        entries = json.loads(mpath.read_text())["checkpoints"]
+        if not isinstance(entries, list):
+            raise TypeError("'checkpoints' is not a list")
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{mpath}: corrupted checkpoint manifest ({exc})") from None
+    return [_check_entry(mpath, e) for e in entries]
+
+
+def find_checkpoint(folder: Path, env_steps: int | None = None
+                    ) -> tuple[Path, dict[str, Any]]:
+    """(path, manifest) of the newest checkpoint (``env_steps`` None) or of the newest or a
+    kept one written at ``env_steps``; CheckpointError naming the steps there are otherwise."""
+    latest = latest_checkpoint(folder)
+    candidates = {int(m["env_steps"]): (folder / m["file"], m) for m in kept_checkpoints(folder)}
+    if latest is not None:
+        candidates[int(latest[1]["env_steps"])] = latest
+    if env_steps is None:
+        if latest is None:
+            raise CheckpointError(f"{folder}: no checkpoint (the run has not written one yet)")
+        return latest
+    if env_steps not in candidates:
+        have = ", ".join(str(s) for s in sorted(candidates)) or "none"
+        raise CheckpointError(f"--checkpoint {env_steps}: no checkpoint at env step "
+                              f"{env_steps} in {folder} (there are: {have}; keep more with "
+                              "--set keep_checkpoints=[...])")
+    return candidates[env_steps]
 
 
 def latest_checkpoint(folder: Path) -> tuple[Path, dict[str, Any]] | None:
@@ -84,12 +147,10 @@ def latest_checkpoint(folder: Path) -> tuple[Path, dict[str, Any]] | None:
         return None
     try:
         manifest = json.loads(mpath.read_text())
-        name = manifest["file"]
-        if not isinstance(name, str) or "/" in name or not name.startswith("step_"):
-            raise ValueError(f"bad file name {name!r}")
-    except (ValueError, KeyError, TypeError) as exc:
+    except ValueError as exc:
         raise CheckpointError(f"{mpath}: corrupted checkpoint manifest ({exc})") from None
-    return folder / name, manifest
+    manifest = _check_entry(mpath, manifest)
+    return folder / manifest["file"], manifest
 
 
 def load_checkpoint(path: Path, manifest: dict[str, Any] | None = None) -> dict[str, Any]:

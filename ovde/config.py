@@ -172,6 +172,17 @@ class Config:
     checkpoint_every_s: float = 300.0
     """Also write one at the end of an epoch when this many seconds of work have passed since
     the last, so a killed run loses at most about this much (0: not by time)."""
+    keep_checkpoints: tuple[int, ...] = ()
+    """Env steps at which a checkpoint is written and never deleted (listed in
+    checkpoints/kept.json), so that ``ovde inspect RUN --checkpoint STEP`` can draw figures
+    from that point of training (docs/inspect.md); each a multiple of ``steps_per_epoch`` (or
+    ``total_steps``), written at the end of that epoch. ``[124900]`` is "epoch 1249" of a
+    100-step-epoch run."""
+    visit_window: int = 1000
+    """State-visit counts (envs with a 2-D position) are also kept per window of this many env
+    steps, so that ``ovde inspect RUN --figure visits --from N --to M`` can draw any stretch
+    of training (Fig. 7a-c); stored sparsely, at most 8 bytes per visited cell per window
+    (docs/inspect.md). 0: only the whole-run counts."""
     ovd: OVDConfig = field(default_factory=OVDConfig)
     oac: OACConfig = field(default_factory=OACConfig)
     rnd: RNDConfig = field(default_factory=RNDConfig)
@@ -220,6 +231,13 @@ class Config:
                "must be >= 0")
         _check(self.checkpoint_every_s >= 0, "checkpoint_every_s", self.checkpoint_every_s,
                "must be >= 0")
+        for step in self.keep_checkpoints:
+            _check(0 < step <= self.total_steps and (step % self.steps_per_epoch == 0
+                                                     or step == self.total_steps),
+                   "keep_checkpoints", list(self.keep_checkpoints),
+                   f"each step must be in 1..total_steps ({self.total_steps}) and a multiple of "
+                   f"steps_per_epoch ({self.steps_per_epoch}) or total_steps; {step} is not")
+        _check(self.visit_window >= 0, "visit_window", self.visit_window, "must be >= 0")
         for key in nested_sections():
             getattr(self, key).validate()
         return self

@@ -39,11 +39,12 @@ REQUIRED_COLUMNS: tuple[str, ...] = (
 
 IGNORED_KEYS: frozenset[str] = frozenset({
     "seed", "algo", "device", "torch_threads", "deterministic", "checkpoint_every",
-    "ovd.compile",
+    "ovd.compile", "keep_checkpoints", "visit_window",
 })
 """Config keys that never define a setting or a variant: the seed (runs of one group differ
 in it), the algorithm (its own column) and how a run is executed (device, threads,
-determinism, checkpoint cadence, compiling the explorer step)."""
+determinism, checkpoint cadence and kept checkpoints, compiling the explorer step, the
+state-visit window)."""
 
 
 @dataclass(frozen=True)
