@@ -357,17 +357,20 @@ class VisitWindows:
         recorded step). ``start`` and ``stop`` must be window boundaries (or ``stop`` =
         ``env_steps``); ConfigError naming the nearest ones otherwise."""
         w = self.window
-        if w <= 0:
-            raise ConfigError("this run kept no visit windows (visit_window=0); only the "
-                             "whole-run counts exist")
         if not 0 <= start < stop <= self.env_steps:
             raise ConfigError(f"--from {start} --to {stop}: need 0 <= from < to <= "
-                             f"{self.env_steps} (the steps recorded)")
+                              f"{self.env_steps} (the steps recorded)")
+        if start == 0 and stop == self.env_steps:
+            return self.total()
+        if w <= 0:
+            raise ConfigError(f"--from {start} --to {stop}: this run kept no visit windows "
+                              f"(visit_window=0), only the whole run's (--from 0 --to "
+                              f"{self.env_steps})")
         for name, v in (("--from", start), ("--to", stop)):
             if v % w and v != self.env_steps:
                 raise ConfigError(f"{name} {v}: visits are recorded per window of {w} env "
-                                 f"steps; use a multiple of {w} (e.g. {v // w * w} or "
-                                 f"{min(-(-v // w) * w, self.env_steps)})")
+                                  f"steps; use a multiple of {w} (e.g. {v // w * w} or "
+                                  f"{min(-(-v // w) * w, self.env_steps)})")
         out = np.zeros((self.bins, self.bins), dtype=np.int64)
         for k in range(start // w, -(-stop // w)):
             out += self.dense(k)
@@ -449,15 +452,20 @@ class StateVisits(Callback):
         self.partial[...] = 0
 
     def windows(self) -> VisitWindows:
-        """The per-window record so far (``VisitWindows``)."""
+        """The per-window record so far (``VisitWindows``; with ``window`` 0 the whole-run
+        counts as its partial window)."""
+        extent = (self.x0, self.x1, self.y0, self.y1)
+        if not self.window:
+            return VisitWindows(0, self.bins, extent, np.zeros(0, np.int32),
+                                np.zeros(0, np.int32), np.zeros(1, np.int64),
+                                self.counts.copy(), int(self.counts.sum()))
         sizes = [len(c) for c in self._cells]
         offsets = np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
         cells = np.concatenate(self._cells) if self._cells else np.zeros(0, np.int32)
         counts = np.concatenate(self._wcounts) if self._wcounts else np.zeros(0, np.int32)
         steps = len(self._cells) * self.window + int(self.partial.sum())
-        return VisitWindows(self.window, self.bins, (self.x0, self.x1, self.y0, self.y1),
-                            cells.astype(np.int32), counts.astype(np.int32), offsets,
-                            self.partial.copy(), steps)
+        return VisitWindows(self.window, self.bins, extent, cells.astype(np.int32),
+                            counts.astype(np.int32), offsets, self.partial.copy(), steps)
 
     def on_run_end(self, trainer: Trainer) -> None:
         if self.run_dir is None:
@@ -493,6 +501,8 @@ class StateVisits(Callback):
                               "keeps only the whole-run visit counts", stacklevel=2)
                 self.window = 0
             return
+        if not self.window:
+            return
         offsets = state["window_offsets"].numpy()
         cells, counts = state["window_cells"].numpy(), state["window_counts"].numpy()
         self._cells = [cells[a:b].copy() for a, b in zip(offsets[:-1], offsets[1:],
@@ -502,19 +512,24 @@ class StateVisits(Callback):
         self.partial[...] = state["partial"].numpy()
 
     @staticmethod
-    def windows_from_state(state: dict[str, Any]) -> VisitWindows | None:
-        """The ``VisitWindows`` in a checkpoint's StateVisits state (None if it kept none)."""
-        if "window_offsets" not in state or not int(state.get("window", 0)):
-            return None
+    def windows_from_state(state: dict[str, Any],
+                           extent: tuple[float, float, float, float] = (-1.0, 1.0, -1.0, 1.0)
+                           ) -> VisitWindows:
+        """The ``VisitWindows`` of a checkpoint's StateVisits state; a state written before
+        windows existed gives its whole-run counts as the one (partial) window, over
+        ``extent``."""
+        counts = state["counts"].numpy().astype(np.int64)
+        if "window_offsets" not in state:
+            return VisitWindows(0, counts.shape[0], extent, np.zeros(0, np.int32),
+                                np.zeros(0, np.int32), np.zeros(1, np.int64), counts,
+                                int(counts.sum()))
         ext = [float(v) for v in state["extent"]]
         return VisitWindows(int(state["window"]), int(state["bins"]),
                             (ext[0], ext[1], ext[2], ext[3]),
                             state["window_cells"].numpy().astype(np.int32),
                             state["window_counts"].numpy().astype(np.int32),
                             state["window_offsets"].numpy().astype(np.int64),
-                            state["partial"].numpy().astype(np.int64),
-                            int(state["window_offsets"].shape[0] - 1) * int(state["window"])
-                            + int(state["partial"].sum()))
+                            state["partial"].numpy().astype(np.int64), int(counts.sum()))
 
 
 # -- checkpoints -------------------------------------------------------------------------------

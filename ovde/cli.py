@@ -1,4 +1,4 @@
-"""The ``ovde`` command line: ``ovde train | sweep | table | plot ...`` (docs/runs.md).
+"""The ``ovde`` command line: ``ovde train | table | plot | inspect ...`` (docs/runs.md).
 
 Each subcommand is a module of ``ovde.commands`` with ``add_parser(subparsers)`` and
 ``main(args) -> int``; building the parsers imports no torch, so ``--help`` is fast. Errors
@@ -19,7 +19,7 @@ from ovde.config import ConfigError
 EXIT_BAD_INPUT = 2
 EXIT_NONFINITE = 3
 
-COMMANDS: tuple[str, ...] = ("train", "table", "plot")
+COMMANDS: tuple[str, ...] = ("train", "table", "plot", "inspect")
 """The subcommands, each the module ``ovde.commands.<name>``."""
 
 

@@ -1,0 +1,620 @@
+"""What a run's critics believe: the numbers behind the paper's uncertainty figures, from a
+checkpoint (docs/inspect.md).
+
+* ``actions`` (Fig. 3c): at one state, for a set of actions, the quantities of Algorithm 1
+  at (state, action): sigma_epistemic and sigma_aleatoric (Eqs. 11-12), Phi (Eq. 13 or 14), m
+  (Eq. 15) and the exploration objective of Eq. 9, and DOAC's Q_UB with the std over the
+  critics' expected values (Appendix D.2). Computed by ``ovde.ovd_math.ovd_terms`` and
+  ``ovde.oac_math.oac_upper_bound``, the functions the explorers call, so at a = tanh(mu_T)
+  they are the explorers' own diagnostics.
+* ``uncertainty-map`` (Fig. 7d-f): the same at the policy's mean action tanh(mu_T(s)) over a
+  grid of states spanning the env's 2-D position.
+* ``visits`` (Fig. 7a-c): the state-visit heatmap of a window of env steps, from the run's
+  ``ovde.callbacks.VisitWindows``.
+
+The numbers are pure functions of a critic, an actor and states (``action_values``,
+``uncertainty_map``); ``load_run`` builds the run's learner from its config and a checkpoint,
+without a Trainer. The figures are drawn with Matplotlib's ``Figure`` and the Agg canvas
+(never pyplot's global state) and written as PNG and PDF, the numbers as CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ovde.callbacks import StateVisits, VisitWindows, position_spec
+from ovde.checkpoint import find_checkpoint, load_checkpoint
+from ovde.config import Config, ConfigError, OACConfig, OVDConfig
+from ovde.oac_math import oac_upper_bound
+from ovde.ovd_math import ovd_terms
+
+FIGURES: tuple[str, ...] = ("actions", "uncertainty-map", "visits")
+
+COLUMNS: tuple[str, ...] = ("q_mean", "sigma_epistemic", "sigma_aleatoric", "phi", "m",
+                            "objective", "sigma_q", "q_ub")
+"""What ``action_values`` returns per (state, action), each [B]:
+
+* ``q_mean``: mu of Eq. 11, the mean over critics and quantiles;
+* ``sigma_epistemic``, ``sigma_aleatoric``: Eqs. 11-12 (``ovd_math.quantile_moments``);
+* ``phi``: Phi_{Z^pi}(z-bar), Eq. 13 (``ovd.z_pi = "gaussian"``) or 14 (``"quantile"``);
+* ``m``: Eq. 15, log(Phi / C) + 1;
+* ``objective``: Eq. 9, Phi log(Phi / C) (without the constant 1 / C, docs/explorers.md);
+* ``sigma_q``: DOAC's uncertainty, the std over the critics' expected values;
+* ``q_ub``: DOAC's upper bound mean_k Q_k + beta_UB * sigma_q.
+
+``phi``, ``m`` and ``objective`` are means over the K z-bar samples (K = ``ovd.k_samples``).
+"""
+
+COMPASS: tuple[tuple[str, float], ...] = (("east", 0.0), ("north", 0.5), ("west", 1.0),
+                                          ("south", -0.5))
+"""GridChaos's four compass moves (Fig. 3c) as the angle component a0 of the action: the move's
+angle is pi * a0 (east 0, north pi/2, west pi, south -pi/2)."""
+COMPASS_DISTANCE = 0.0
+"""The distance component a1 of the compass moves: max_move * (a1 + 1) / 2 = half the longest
+move (0.1 on the default map, one agent base): the middle of the distance range, away from
+the action box's edge."""
+PERTURBATION = 0.5
+"""Envs without compass moves (MuJoCo): the actions are the policy's mean action tanh(mu_T)
+and, for each action dimension j, that action with 0.5 added to and subtracted from a_j
+(clipped to [-1, 1]): 1 + 2 A actions."""
+MAP_GRID = 50
+"""Cells per axis of the uncertainty map: the state-visit grid's (``callbacks.VISIT_BINS``),
+so the maps and the heatmaps share their cells."""
+
+CriticFn = Callable[[Tensor, Tensor], Tensor]
+ActorFn = Callable[[Tensor], tuple[Tensor, Tensor]]
+
+
+# -- the numbers ------------------------------------------------------------------------------
+def z_bar_noise(k_samples: int, seed: int = 0, dtype: torch.dtype = torch.float32
+                ) -> Tensor | None:
+    """[1, K] standard-normal draws for K > 1 z-bar samples (None for K = 1), from a generator
+    seeded with ``seed``: the same draws for every state and action, so that the bars and
+    maps differ only by them (the explorer draws fresh ones each step)."""
+    if k_samples <= 1:
+        return None
+    gen = torch.Generator().manual_seed(int(seed))
+    return torch.randn((1, k_samples), generator=gen, dtype=dtype)
+
+
+def action_values(critic: CriticFn, obs: Tensor, actions: Tensor, ovd: OVDConfig,
+                  oac: OACConfig, noise: Tensor | None = None) -> dict[str, Tensor]:
+    """``COLUMNS`` at each (obs[b], actions[b]).
+
+    Args:
+        critic: ``(obs [B, O], action [B, A]) -> quantiles [B, E, N]``, actions in the
+            critic's own units (the learner's: [-1, 1]^A).
+        obs: [B, O]. actions: [B, A].
+        ovd, oac: the run's settings (beta, C, Z^pi form, guards; beta_UB).
+        noise: [B, K] or [1, K] (broadcast) z-bar draws for K > 1, or None (K = 1).
+
+    Returns:
+        ``{column: [B]}`` detached, float64 on the CPU.
+    """
+    if obs.dim() != 2 or actions.dim() != 2 or obs.shape[0] != actions.shape[0]:
+        raise ValueError(f"obs must be [B, O] and actions [B, A]; got {tuple(obs.shape)} and "
+                         f"{tuple(actions.shape)}")
+    with torch.no_grad():
+        q = critic(obs, actions)
+        if noise is not None:
+            noise = noise.to(q.dtype).expand(q.shape[0], -1)
+        t = ovd_terms(q, noise, beta=ovd.beta, c=ovd.c, z_pi=ovd.z_pi,
+                      pessimistic=ovd.pessimistic, phi_min=ovd.phi_min, var_eps=ovd.var_eps)
+        q_ub, sigma_q = oac_upper_bound(q, oac.beta_ub)
+    out = {"q_mean": t.mu, "sigma_epistemic": t.sigma_epistemic,
+           "sigma_aleatoric": t.sigma_aleatoric, "phi": t.phi.mean(dim=-1),
+           "m": t.m.mean(dim=-1), "objective": t.objective.mean(dim=-1), "sigma_q": sigma_q,
+           "q_ub": q_ub}
+    return {k: v.detach().to("cpu", torch.float64) for k, v in out.items()}
+
+
+def policy_mean_action(actor: ActorFn, obs: Tensor) -> Tensor:
+    """tanh(mu_T(s)) [B, A]: the action at which the explorers evaluate the critics."""
+    with torch.no_grad():
+        mean, _ = actor(obs)
+    return torch.tanh(mean)
+
+
+@dataclass
+class MapData:
+    """An uncertainty map: ``values[k][ix, iy]`` at the state with position (xs[ix], ys[iy])."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    states: np.ndarray
+    """[n, n, O] the states."""
+    actions: np.ndarray
+    """[n, n, A] the policy's mean action at each."""
+    values: dict[str, np.ndarray]
+    """``COLUMNS`` and ``ratio`` = sigma_epistemic / sigma_aleatoric, each [n, n]."""
+
+
+def grid_states(reference: np.ndarray, dims: tuple[int, int],
+                bounds: tuple[tuple[float, float], tuple[float, float]], n: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(xs [n], ys [n], states [n, n, O]): the centres of an n x n grid over ``bounds`` in the
+    observation entries ``dims``; every other entry is ``reference``'s."""
+    (x0, x1), (y0, y1) = bounds
+    xs = x0 + (np.arange(n) + 0.5) * (x1 - x0) / n
+    ys = y0 + (np.arange(n) + 0.5) * (y1 - y0) / n
+    states = np.broadcast_to(np.asarray(reference, dtype=np.float64),
+                             (n, n, len(reference))).copy()
+    states[:, :, dims[0]] = xs[:, None]
+    states[:, :, dims[1]] = ys[None, :]
+    return xs, ys, states
+
+
+def uncertainty_map(critic: CriticFn, actor: ActorFn, reference: np.ndarray,
+                    dims: tuple[int, int],
+                    bounds: tuple[tuple[float, float], tuple[float, float]], ovd: OVDConfig,
+                    oac: OACConfig, n: int = MAP_GRID, noise: Tensor | None = None,
+                    dtype: torch.dtype = torch.float32) -> MapData:
+    """Fig. 7d-f: ``action_values`` at (s, tanh(mu_T(s))) for the states of ``grid_states``,
+    all in one batched call of the actor and one of the critic."""
+    if n < 1:
+        raise ConfigError(f"--grid {n}: must be >= 1")
+    xs, ys, states = grid_states(reference, dims, bounds, n)
+    obs = torch.as_tensor(states.reshape(n * n, -1), dtype=dtype)
+    actions = policy_mean_action(actor, obs)
+    vals = action_values(critic, obs, actions, ovd, oac, noise)
+    vals["ratio"] = vals["sigma_epistemic"] / vals["sigma_aleatoric"]
+    return MapData(xs, ys, states, actions.to(torch.float64).numpy().reshape(n, n, -1),
+                   {k: v.numpy().reshape(n, n) for k, v in vals.items()})
+
+
+def compass_actions(distance: float = COMPASS_DISTANCE) -> tuple[list[str], np.ndarray]:
+    """GridChaos's four compass moves (``COMPASS``): labels and actions [4, 2]."""
+    return ([name for name, _ in COMPASS],
+            np.array([[a0, distance] for _, a0 in COMPASS], dtype=np.float64))
+
+
+def perturbed_actions(mean_action: np.ndarray, delta: float = PERTURBATION
+                      ) -> tuple[list[str], np.ndarray]:
+    """The policy's mean action and, per dimension j, it with a_j +/- delta (clipped to
+    [-1, 1]): labels ``mean``, ``a0+0.5``, ``a0-0.5``, ... and actions [1 + 2 A, A]."""
+    a = np.asarray(mean_action, dtype=np.float64)
+    labels, rows = ["mean"], [a.copy()]
+    for j in range(a.shape[0]):
+        for sign in (1.0, -1.0):
+            b = a.copy()
+            b[j] = float(np.clip(b[j] + sign * delta, -1.0, 1.0))
+            labels.append(f"a{j}{'+' if sign > 0 else '-'}{delta:g}")
+            rows.append(b)
+    return labels, np.stack(rows)
+
+
+# -- a run ------------------------------------------------------------------------------------
+@dataclass
+class LoadedRun:
+    """A run's config and learner restored from one checkpoint (on the CPU), and its env."""
+
+    run_dir: Path
+    config: Config
+    checkpoint: Path
+    env_steps: int
+    epoch: int
+    learner: Any
+    env: Any
+    state: dict[str, Any]
+    """The whole checkpoint (``Trainer.state_dict``)."""
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.env.observation_space.shape[0])
+
+    @property
+    def act_dim(self) -> int:
+        return int(self.env.action_space.shape[0])
+
+    @property
+    def critic(self) -> CriticFn:
+        return self.learner.critic_fn  # type: ignore[no-any-return]
+
+    @property
+    def actor(self) -> ActorFn:
+        return self.learner.actor  # type: ignore[no-any-return]
+
+    def title(self, what: str) -> str:
+        c = self.config
+        return (f"{self.run_dir.name}: {c.algo} on {c.env_id}, seed {c.seed}, env step "
+                f"{self.env_steps} (epoch {self.epoch})\n{what}")
+
+    def z_noise(self, seed: int = 0) -> Tensor | None:
+        return z_bar_noise(self.config.ovd.k_samples, seed)
+
+    def visit_windows(self) -> VisitWindows:
+        """The state visits recorded up to this checkpoint; ConfigError if the env has no
+        2-D position (then the run kept none)."""
+        spec = position_spec(self.env)
+        state = self.state.get("callbacks", {}).get("StateVisits")
+        if spec is None or state is None:
+            raise ConfigError(f"--figure visits: env {self.config.env_id!r} has no 2-D "
+                              "position (position_dims / position_bounds, docs/envs.md), so "
+                              "the run kept no state visits")
+        (x0, x1), (y0, y1) = spec[1]
+        return StateVisits.windows_from_state(state, (x0, x1, y0, y1))
+
+
+def load_run(run_dir: str | Path, checkpoint: int | None = None) -> LoadedRun:
+    """The run's learner from its newest checkpoint, or the newest or kept one written at env
+    step ``checkpoint``; ConfigError / CheckpointError (one line) for a directory that is not
+    a run or a step that has no checkpoint."""
+    from ovde.registry import BuildContext, get_algorithm
+    from ovde.trainer import build_component, checkpoint_config, make_env
+
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise ConfigError(f"{path}: no such run directory")
+    if not (path / "checkpoints").is_dir():
+        raise ConfigError(f"{path}: not a run directory (no checkpoints/ folder)")
+    ck_path, manifest = find_checkpoint(path / "checkpoints", checkpoint)
+    state = load_checkpoint(ck_path, manifest)
+    config = dataclasses.replace(checkpoint_config(state), device="cpu")
+    env = make_env(config)
+    obs_dim = int(env.observation_space.shape[0])  # type: ignore[index]
+    act_dim = int(env.action_space.shape[0])  # type: ignore[index]
+    ctx = BuildContext(config, obs_dim, act_dim, "cpu", torch.Generator().manual_seed(0))
+    learner = build_component("learner", get_algorithm(config.algo).learner, config, ctx)
+    learner.load_state_dict(state["learner"])
+    meta = json.loads(state["meta"])
+    return LoadedRun(path, config, ck_path, int(meta["env_steps"]), int(meta["epoch"]),
+                     learner, env, state)
+
+
+def default_state(run: LoadedRun) -> np.ndarray:
+    """The state the ``actions`` figure uses without ``--state``: on GridChaos the centre of
+    the start rectangle (``(start_low + start_high) / 2``, (-0.7, 0.0) by default); on any
+    other env the first observation of ``env.reset(seed=config.seed)``, the training env's
+    first state."""
+    u = run.env.unwrapped
+    if hasattr(u, "start_low") and hasattr(u, "start_high"):
+        return 0.5 * (np.asarray(u.start_low, np.float64) + np.asarray(u.start_high, np.float64))
+    obs, _ = run.env.reset(seed=run.config.seed)
+    return np.asarray(obs, dtype=np.float64)
+
+
+def parse_vector(text: str, size: int, what: str) -> np.ndarray:
+    """``"x,y,..."`` as a float vector of ``size`` entries; ConfigError otherwise."""
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError:
+        raise ConfigError(f"{what} {text!r}: expected comma-separated numbers") from None
+    if len(values) != size:
+        raise ConfigError(f"{what} {text!r}: the env needs {size} entries; got {len(values)}")
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"{what} {text!r}: entries must be finite")
+    return np.array(values, dtype=np.float64)
+
+
+def parse_actions(text: str, act_dim: int) -> np.ndarray:
+    """``"a0,a1;a0,a1;..."``: action vectors in [-1, 1]^A separated by ``;``."""
+    rows = [parse_vector(part, act_dim, "--actions") for part in text.split(";") if part.strip()]
+    if not rows:
+        raise ConfigError(f"--actions {text!r}: no action given")
+    actions = np.stack(rows)
+    if np.any(np.abs(actions) > 1.0):
+        raise ConfigError(f"--actions {text!r}: actions are in [-1, 1]^{act_dim} (the learner's "
+                          "units; the env's box is scaled from them)")
+    return actions
+
+
+@dataclass
+class ActionsData:
+    """The ``actions`` figure's numbers: ``values[k][j]`` at (state, actions[j])."""
+
+    state: np.ndarray
+    labels: list[str]
+    actions: np.ndarray
+    values: dict[str, np.ndarray]
+
+
+def actions_data(run: LoadedRun, state: np.ndarray | None = None,
+                 actions: np.ndarray | None = None, perturbation: float = PERTURBATION,
+                 seed: int = 0) -> ActionsData:
+    """``action_values`` of the run's critics at one state (``default_state`` unless given)
+    for ``actions`` (labels ``#1``, ``#2``, ...), else GridChaos's compass moves, else the
+    perturbations of the policy's mean action (``perturbed_actions``)."""
+    s = default_state(run) if state is None else np.asarray(state, dtype=np.float64)
+    if s.shape != (run.obs_dim,):
+        raise ConfigError(f"--state: the env's observation has {run.obs_dim} entries; got "
+                          f"{s.size}")
+    obs1 = torch.as_tensor(s[None], dtype=torch.float32)
+    if actions is not None:
+        acts = np.asarray(actions, dtype=np.float64)
+        if acts.ndim != 2 or acts.shape[1] != run.act_dim:
+            raise ConfigError(f"--actions: the env's actions have {run.act_dim} entries; got "
+                              f"shape {acts.shape}")
+        labels = [f"#{i + 1}" for i in range(acts.shape[0])]
+    elif _is_grid_chaos(run.env):
+        labels, acts = compass_actions()
+    else:
+        mean = policy_mean_action(run.actor, obs1)[0].to(torch.float64).numpy()
+        labels, acts = perturbed_actions(mean, perturbation)
+    obs = obs1.expand(acts.shape[0], -1)
+    vals = action_values(run.critic, obs, torch.as_tensor(acts, dtype=torch.float32),
+                         run.config.ovd, run.config.oac, run.z_noise(seed))
+    return ActionsData(s, labels, acts, {k: v.numpy() for k, v in vals.items()})
+
+
+def map_data(run: LoadedRun, state: np.ndarray | None = None, n: int = MAP_GRID,
+             seed: int = 0) -> MapData:
+    """``uncertainty_map`` of the run over its env's 2-D position; the other observation
+    entries from ``state`` (``default_state`` unless given). ConfigError for an env without a
+    2-D position."""
+    spec = position_spec(run.env)
+    if spec is None:
+        raise ConfigError(f"--figure uncertainty-map: env {run.config.env_id!r} has no 2-D "
+                          "position to map (position_dims / position_bounds, docs/envs.md; "
+                          "ovde.envs.wrappers.PositionObservation adds them)")
+    ref = default_state(run) if state is None else np.asarray(state, dtype=np.float64)
+    if ref.shape != (run.obs_dim,):
+        raise ConfigError(f"--state: the env's observation has {run.obs_dim} entries; got "
+                          f"{ref.size}")
+    return uncertainty_map(run.critic, run.actor, ref, spec[0], spec[1], run.config.ovd,
+                           run.config.oac, n, run.z_noise(seed))
+
+
+def _is_grid_chaos(env: Any) -> bool:
+    from ovde.envs.grid_chaos import GridChaos
+
+    return isinstance(env.unwrapped, GridChaos)
+
+
+def window_bounds(windows: VisitWindows, start: int | None, stop: int | None
+                  ) -> tuple[int, int]:
+    """``--from`` / ``--to`` with their defaults: 0 and the last recorded step."""
+    return (0 if start is None else int(start),
+            windows.env_steps if stop is None else int(stop))
+
+
+def run_visit_windows(run_dir: Path) -> tuple[VisitWindows, dict[str, Any]]:
+    """A run directory's visit windows and flattened-enough config (algo, env_id, seed):
+    ``state_visits_windows.npz`` of a finished run, else its newest checkpoint's. Reads no
+    networks."""
+    import yaml
+
+    run_dir = Path(run_dir)
+    cfg_path = run_dir / "config.yaml"
+    cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.is_file() else {}
+    npz = run_dir / "state_visits_windows.npz"
+    if npz.is_file():
+        with np.load(npz, allow_pickle=False) as a:
+            return VisitWindows.from_arrays(a), cfg
+    path, manifest = find_checkpoint(run_dir / "checkpoints")
+    state = load_checkpoint(path, manifest).get("callbacks", {}).get("StateVisits")
+    if state is None:
+        raise ConfigError(f"{run_dir}: the run kept no state visits (its env "
+                          f"{cfg.get('env_id')!r} has no 2-D position)")
+    return StateVisits.windows_from_state(state), cfg
+
+
+# -- drawing ----------------------------------------------------------------------------------
+def _figure(size: tuple[float, float]):  # type: ignore[no-untyped-def]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, dpi=100)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_figure(fig: Any, out_base: Path) -> list[Path]:
+    """``out_base``.png and .pdf."""
+    out_base.parent.mkdir(parents=True, exist_ok=True)
+    paths = [out_base.with_suffix(".png"), out_base.with_suffix(".pdf")]
+    for p in paths:
+        fig.savefig(p)
+    return paths
+
+
+def write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for r in rows:
+            w.writerow([repr(float(v)) if isinstance(v, float | np.floating) else v for v in r])
+    return path
+
+
+def draw_map_features(ax: Any, env_unwrapped: Any = None, walls: Sequence[Any] = (),
+                      goal: Any = None) -> None:
+    """The map's walls (black) and goal (blue star) on top of a heatmap (GridChaos)."""
+    if env_unwrapped is not None:
+        walls, goal = getattr(env_unwrapped, "walls", ()), getattr(env_unwrapped, "goal", None)
+    for x0, y0, x1, y1 in walls:
+        ax.plot([x0, x1], [y0, y1], color="black", lw=1.5)
+    if goal is not None:
+        ax.plot([goal[0]], [goal[1]], marker="*", color="tab:blue", ms=10, mec="white")
+
+
+def draw_heatmap(fig: Any, ax: Any, values: np.ndarray, extent: Sequence[float], label: str,
+                 log: bool = False, vmax: float | None = None, cmap: str = "viridis") -> Any:
+    """``values[ix, iy]`` as an image over ``extent`` = (x0, x1, y0, y1) with a colour bar;
+    ``log``: log colour (cells with 0 left blank)."""
+    from matplotlib.colors import LogNorm
+
+    v = np.asarray(values, dtype=np.float64).T  # imshow rows are y
+    if log:
+        top = max(1.0, float(np.nanmax(v)) if vmax is None else vmax)
+        im = ax.imshow(np.where(v > 0, v, math.nan), origin="lower", extent=tuple(extent),
+                       cmap=cmap, norm=LogNorm(vmin=1.0, vmax=top), interpolation="nearest")
+    else:
+        im = ax.imshow(v, origin="lower", extent=tuple(extent), cmap=cmap,
+                       interpolation="nearest")
+    fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04)
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    return im
+
+
+BAR_SERIES: tuple[tuple[str, str], ...] = (
+    ("sigma_epistemic", "σ epistemic (Eq. 11)"), ("sigma_aleatoric", "σ aleatoric (Eq. 12)"),
+    ("phi", "Φ (Eq. 13/14)"), ("objective", "objective Φ log(Φ/C) (Eq. 9)"),
+)
+"""The left panel of the ``actions`` figure (Fig. 3c's bars)."""
+
+
+def plot_actions(data: ActionsData, out_base: Path, title: str) -> list[Path]:
+    """Grouped bars per action: the Fig. 3c quantities (left) and DOAC's Q_UB beside the mean
+    Q (right); PNG, PDF and CSV (one row per action)."""
+    fig = _figure((11.0, 4.2))
+    left, right = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    n = len(data.labels)
+    x = np.arange(n)
+    width = 0.8 / len(BAR_SERIES)
+    for i, (key, label) in enumerate(BAR_SERIES):
+        left.bar(x + (i - (len(BAR_SERIES) - 1) / 2) * width, data.values[key], width,
+                 label=label, color=f"C{i}")
+    left.axhline(0.0, color="black", lw=0.6)
+    left.set_xticks(x, data.labels, rotation=30 if n > 6 else 0)
+    left.set_title("OVD-Explorer's terms", fontsize=10)
+    left.legend(fontsize=7, loc="best")
+    left.grid(alpha=0.3, axis="y")
+    w2 = 0.4
+    right.bar(x - w2 / 2, data.values["q_mean"], w2, label="Q (mean, Eq. 11)", color="C4")
+    right.bar(x + w2 / 2, data.values["q_ub"], w2, label="DOAC's Q_UB", color="C5")
+    right.axhline(0.0, color="black", lw=0.6)
+    right.set_xticks(x, data.labels, rotation=30 if n > 6 else 0)
+    right.set_title("DOAC: Q_UB = mean Q + β_UB σ_Q", fontsize=10)
+    right.legend(fontsize=7, loc="best")
+    right.grid(alpha=0.3, axis="y")
+    state = ", ".join(f"{v:.3g}" for v in data.state[:6]) + (", ..." if data.state.size > 6
+                                                            else "")
+    fig.suptitle(f"{title} at state ({state})", fontsize=9)
+    fig.tight_layout()
+    paths = save_figure(fig, out_base)
+    a_dim = data.actions.shape[1]
+    header = ["label", *(f"action_{j}" for j in range(a_dim)), *COLUMNS]
+    rows = [[lab, *map(float, data.actions[j]), *(float(data.values[k][j]) for k in COLUMNS)]
+            for j, lab in enumerate(data.labels)]
+    paths.append(write_csv(out_base.with_suffix(".csv"), header, rows))
+    return paths
+
+
+MAP_PANELS: tuple[tuple[str, str, str], ...] = (
+    ("sigma_aleatoric", "σ aleatoric (Eq. 12; Fig. 7d)", "σ aleatoric"),
+    ("ratio", "σ epistemic / σ aleatoric (Fig. 7e)", "ratio"),
+    ("sigma_q", "DOAC's σ_Q, std of the critics' Q (Fig. 7f)", "σ_Q"),
+)
+
+
+def plot_map(data: MapData, out_base: Path, title: str, env_unwrapped: Any = None
+             ) -> list[Path]:
+    """Three maps (Fig. 7d-f) at the policy's mean action; PNG, PDF and CSV (one row per grid
+    state)."""
+    dx = (data.xs[1] - data.xs[0]) if data.xs.size > 1 else 1.0
+    dy = (data.ys[1] - data.ys[0]) if data.ys.size > 1 else 1.0
+    extent = (data.xs[0] - dx / 2, data.xs[-1] + dx / 2, data.ys[0] - dy / 2,
+              data.ys[-1] + dy / 2)
+    fig = _figure((13.5, 4.4))
+    for i, (key, label, short) in enumerate(MAP_PANELS):
+        ax = fig.add_subplot(1, 3, i + 1)
+        draw_heatmap(fig, ax, data.values[key], extent, short, cmap="magma")
+        draw_map_features(ax, env_unwrapped)
+        ax.set_title(label, fontsize=9)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    paths = save_figure(fig, out_base)
+    n = data.xs.size
+    o_dim, a_dim = data.states.shape[-1], data.actions.shape[-1]
+    header = ["ix", "iy", *(f"obs_{j}" for j in range(o_dim)),
+              *(f"action_{j}" for j in range(a_dim)), *COLUMNS, "ratio"]
+    rows = [[ix, iy, *map(float, data.states[ix, iy]), *map(float, data.actions[ix, iy]),
+             *(float(data.values[k][ix, iy]) for k in (*COLUMNS, "ratio"))]
+            for ix in range(n) for iy in range(n)]
+    paths.append(write_csv(out_base.with_suffix(".csv"), header, rows))
+    return paths
+
+
+def visits_csv(path: Path, panels: Sequence[tuple[str, np.ndarray]],
+               extent: Sequence[float]) -> Path:
+    """One row per cell: ix, iy, the cell's centre and each panel's visits."""
+    bins = panels[0][1].shape[0]
+    x0, x1, y0, y1 = extent
+    rows = [[ix, iy, x0 + (ix + 0.5) * (x1 - x0) / bins, y0 + (iy + 0.5) * (y1 - y0) / bins,
+             *(int(c[ix, iy]) for _, c in panels)] for ix in range(bins) for iy in range(bins)]
+    return write_csv(path, ["ix", "iy", "x", "y", *(name for name, _ in panels)], rows)
+
+
+def plot_visits(panels: Sequence[tuple[str, np.ndarray]], extent: Sequence[float],
+                out_base: Path, title: str, env_unwrapped: Any = None,
+                walls: Sequence[Any] = (), goal: Any = None) -> list[Path]:
+    """State-visit heatmaps side by side on one log colour scale (Fig. 7a-c), with the map's
+    walls and goal; PNG, PDF and CSV."""
+    fig = _figure((4.4 * len(panels) + 0.6, 4.3))
+    top = max(1.0, *(float(c.max()) for _, c in panels))
+    for i, (name, counts) in enumerate(panels):
+        ax = fig.add_subplot(1, len(panels), i + 1)
+        draw_heatmap(fig, ax, counts, extent, "visits", log=True, vmax=top)
+        draw_map_features(ax, env_unwrapped, walls, goal)
+        ax.set_title(f"{name} ({int(counts.sum())} steps)", fontsize=9)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    paths = save_figure(fig, out_base)
+    paths.append(visits_csv(out_base.with_suffix(".csv"), panels, extent))
+    return paths
+
+
+def inspect_run(run_dir: str | Path, figure: str, out_dir: str | Path | None = None, *,
+                checkpoint: int | None = None, state: str | None = None,
+                actions: str | None = None, start: int | None = None, stop: int | None = None,
+                perturbation: float = PERTURBATION, grid: int = MAP_GRID,
+                seed: int = 0) -> list[Path]:
+    """``ovde inspect``: draw ``figure`` of a run into ``out_dir`` (default RUN_DIR/inspect):
+    ``actions_step<N>``, ``uncertainty_map_step<N>`` or ``visits_<from>-<to>``, each .png,
+    .pdf and .csv. ``state`` and ``actions`` are the command line's text."""
+    from ovde.analysis.tables import check_choice
+
+    check_choice("--figure", figure, FIGURES)
+    if grid < 1:
+        raise ConfigError(f"--grid {grid}: must be >= 1")
+    if not (perturbation > 0 and math.isfinite(perturbation)):
+        raise ConfigError(f"--perturbation {perturbation}: must be > 0")
+    if figure != "visits" and (start is not None or stop is not None):
+        raise ConfigError("--from / --to: only for --figure visits")
+    run = load_run(run_dir, checkpoint)
+    out = Path(out_dir) if out_dir is not None else run.run_dir / "inspect"
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a directory")
+    s = parse_vector(state, run.obs_dim, "--state") if state is not None else None
+    if figure == "actions":
+        acts = parse_actions(actions, run.act_dim) if actions is not None else None
+        data = actions_data(run, s, acts, perturbation, seed)
+        return plot_actions(data, out / f"actions_step{run.env_steps}",
+                            run.title("per-action uncertainty and exploration objective "
+                                      "(Fig. 3c)"))
+    if actions is not None:
+        raise ConfigError("--actions: only for --figure actions")
+    if figure == "uncertainty-map":
+        m = map_data(run, s, grid, seed)
+        return plot_map(m, out / f"uncertainty_map_step{run.env_steps}",
+                        run.title("at the policy's mean action tanh(mu_T(s)) (Fig. 7d-f)"),
+                        run.env.unwrapped)
+    windows = run.visit_windows()
+    a, b = window_bounds(windows, start, stop)
+    counts = windows.between(a, b)
+    return plot_visits([(run.config.algo, counts)], windows.extent, out / f"visits_{a}-{b}",
+                       run.title(f"state visits, env steps {a + 1}-{b} (Fig. 7a-c)"),
+                       run.env.unwrapped)
+
+
+__all__: Sequence[str] = [
+    "COLUMNS", "COMPASS", "COMPASS_DISTANCE", "FIGURES", "MAP_GRID", "PERTURBATION",
+    "ActionsData", "LoadedRun", "MapData", "action_values", "actions_data", "compass_actions",
+    "default_state", "grid_states", "inspect_run", "load_run", "map_data", "perturbed_actions",
+    "plot_actions", "plot_map", "plot_visits", "policy_mean_action", "run_visit_windows",
+    "uncertainty_map", "z_bar_noise",
+]
