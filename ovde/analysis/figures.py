@@ -1,5 +1,6 @@
 """The paper's figures from run files: learning curves (Figs. 4a-b, 8, 9, 11), final return
-against a grid parameter (Figs. 4c, 10) and wall time relative to SAC (Fig. 6).
+against a grid parameter (Figs. 4c, 10), wall time relative to SAC (Fig. 6) and state-visit
+heatmaps of several runs over one window of env steps (Fig. 7a-c).
 
 Pure functions of a ``Study`` (``ovde.analysis.collect``) that write a PNG and a PDF each.
 Matplotlib is used through ``Figure`` and the Agg canvas directly (as ``ovde.plots``), never
@@ -20,7 +21,7 @@ from ovde.analysis.collect import Study, format_value, setting_label, short_key
 from ovde.analysis.tables import SPREADS, check_choice, default_metric, final_return, spread
 from ovde.config import ConfigError
 
-KINDS: tuple[str, ...] = ("curves", "sensitivity", "runtime")
+KINDS: tuple[str, ...] = ("curves", "sensitivity", "runtime", "visits")
 
 
 def moving_average(values: np.ndarray, k: int) -> np.ndarray:
@@ -312,14 +313,77 @@ def plot_runtime(study: Study, out_base: Path, spread_kind: str = "half-std") ->
     return _save(fig, out_base)
 
 
+def visit_panels(study: Study, start: int | None = None, stop: int | None = None
+                 ) -> tuple[list[tuple[str, np.ndarray]], tuple[float, ...], int, int, Any]:
+    """Each run's state visits of env steps start + 1 .. stop (``VisitWindows.between``), in
+    the tables' order (setting, algorithm, seed): (panels [(label, counts)], extent, start,
+    stop, the first run's env or None). ``stop`` defaults to the fewest steps any run
+    recorded, so every panel covers the same window."""
+    from ovde.analysis.inspect import run_visit_windows
+
+    if not study.runs:
+        raise ConfigError("--kind visits: no runs")
+    records = []
+    for setting, algos in study.groups().items():
+        for algo, runs in algos.items():
+            for r in runs:
+                windows, _ = run_visit_windows(r.path)
+                label = f"{algo}, seed {r.seed}"
+                if len(study.groups()) > 1:
+                    label = f"{setting_label(setting)}\n{label}"
+                records.append((r, label, windows))
+    a = 0 if start is None else int(start)
+    b = min(w.env_steps for _, _, w in records) if stop is None else int(stop)
+    panels = []
+    for r, label, windows in records:
+        try:
+            panels.append((label, windows.between(a, b)))
+        except ConfigError as exc:
+            raise ConfigError(f"{r.path}: {exc}") from None
+    extents = {w.extent for _, _, w in records}
+    if len(extents) > 1:
+        raise ConfigError(f"--kind visits: the runs' position bounds differ ({sorted(extents)})")
+    env = None
+    try:
+        from ovde.config import Config
+        from ovde.trainer import make_env
+
+        cfg = Config.from_dict(_read_yaml(records[0][0].path))
+        env = make_env(cfg).unwrapped
+    except Exception:  # noqa: BLE001 - the map's walls are a decoration; draw without them
+        env = None
+    return panels, extents.pop(), a, b, env
+
+
+def _read_yaml(run_dir: Path) -> dict[str, Any]:
+    import yaml
+
+    data = yaml.safe_load((Path(run_dir) / "config.yaml").read_text())
+    return data if isinstance(data, dict) else {}
+
+
+def plot_visit_heatmaps(study: Study, out_base: Path, start: int | None = None,
+                        stop: int | None = None) -> list[Path]:
+    """Fig. 7a-c: the runs' state-visit heatmaps side by side on one log colour scale over the
+    same window of env steps; PNG, PDF and CSV (one row per cell, a column per run)."""
+    from ovde.analysis.inspect import plot_visits
+
+    panels, extent, a, b, env = visit_panels(study, start, stop)
+    return plot_visits(panels, extent, out_base,
+                       f"State visits, env steps {a + 1}-{b} (Fig. 7a-c)", env)
+
+
 def plot(study: Study, kind: str, out_dir: Path, smooth: int = 10, key: str | None = None,
-         metric: str | None = None, last: int = 100, spread_kind: str = "half-std"
-         ) -> list[Path]:
-    """Draw one ``kind`` of figure into ``out_dir/<kind>.png`` and ``.pdf``. The spread
-    defaults to half a standard deviation, as the paper's figure captions say (Figs. 4, 6,
-    8-11); the tables default to a full one."""
+         metric: str | None = None, last: int = 100, spread_kind: str = "half-std",
+         start: int | None = None, stop: int | None = None) -> list[Path]:
+    """Draw one ``kind`` of figure into ``out_dir/<kind>.png`` and ``.pdf`` (visits: also
+    ``.csv``). The spread defaults to half a standard deviation, as the paper's figure captions
+    say (Figs. 4, 6, 8-11); the tables default to a full one. ``start``/``stop``: the window
+    of env steps of ``visits``."""
     check_choice("--kind", kind, KINDS)
     base = Path(out_dir) / kind
+    if kind == "visits":
+        return plot_visit_heatmaps(study, base, start, stop)
     if kind == "curves":
         return plot_curves(study, base, smooth, spread_kind, key)
     if kind == "sensitivity":
@@ -329,6 +393,6 @@ def plot(study: Study, kind: str, out_dir: Path, smooth: int = 10, key: str | No
 
 __all__: Sequence[str] = [
     "KINDS", "Curve", "Runtime", "SensitivityLine", "curves", "moving_average", "plot",
-    "plot_curves", "plot_runtime", "plot_sensitivity", "runtimes", "sensitivity",
-    "sensitivity_key",
+    "plot_curves", "plot_runtime", "plot_sensitivity", "plot_visit_heatmaps", "runtimes",
+    "sensitivity", "sensitivity_key", "visit_panels",
 ]

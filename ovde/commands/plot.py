@@ -1,5 +1,5 @@
-"""``ovde plot SWEEP --kind curves|sensitivity|runtime``: the paper's figures from the runs
-below a sweep directory (docs/tables.md).
+"""``ovde plot SWEEP --kind curves|sensitivity|runtime|visits``: the paper's figures from the
+runs below a sweep directory (docs/tables.md, docs/inspect.md).
 
 Nothing heavy is imported at module level: numpy and matplotlib are imported in ``main``.
 """
@@ -10,21 +10,23 @@ import argparse
 import sys
 from pathlib import Path
 
-KINDS = ("curves", "sensitivity", "runtime")
+KINDS = ("curves", "sensitivity", "runtime", "visits")
 
 _EPILOG = """\
 examples:
   ovde plot runs/table5 --kind curves --smooth 20        # Figs. 4a-b, 8, 9, 11
   ovde plot runs/fig4c --kind sensitivity                # Figs. 4c, 10 (the key that varies)
   ovde plot runs/fig6 --kind runtime --out figures/      # Fig. 6
+  ovde plot runs/fig7 --kind visits --from 100000 --to 125000   # Fig. 7a-c
 
-writes <kind>.png and <kind>.pdf into --out. docs/tables.md explains each figure.
+writes <kind>.png and <kind>.pdf into --out (visits: also visits.csv). docs/tables.md
+explains each figure, docs/inspect.md the visit heatmaps.
 """
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
-        "plot", help="learning curves, sensitivity or runtime figures of a sweep",
+        "plot", help="learning curves, sensitivity, runtime or state-visit figures of a sweep",
         description="Draw one figure of the runs below SWEEP as PNG and PDF.",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("sweep", metavar="SWEEP",
@@ -32,7 +34,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--kind", required=True, metavar="K",
                    help="curves: mean evaluation return across seeds against env steps with "
                         "a shaded spread; sensitivity: final return against a grid parameter "
-                        "with error bars; runtime: wall time per env step relative to SAC")
+                        "with error bars; runtime: wall time per env step relative to SAC; "
+                        "visits: the runs' state-visit heatmaps side by side over one window "
+                        "of env steps (Fig. 7a-c)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="where the files go (default: SWEEP/figures)")
     p.add_argument("--smooth", type=int, default=10, metavar="K",
@@ -49,6 +53,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--last", type=int, default=100, metavar="N",
                    help="sensitivity: the window of last100 and the cap of last8pct "
                         "(default: 100)")
+    p.add_argument("--from", dest="start", type=int, default=None, metavar="N",
+                   help="visits: from after env step N, a multiple of the runs' visit_window "
+                        "(default: 0)")
+    p.add_argument("--to", dest="stop", type=int, default=None, metavar="M",
+                   help="visits: up to env step M (default: the fewest steps any run "
+                        "recorded)")
     p.add_argument("--spread", default="half-std", metavar="S",
                    help="shading and error bars: std (sample standard deviation, ddof=1), "
                         "half-std (half of it, as the paper's figure captions say) or sem "
@@ -62,6 +72,10 @@ def main(args: argparse.Namespace) -> int:
     tables.check_choice("--spread", args.spread, tables.SPREADS)
     if args.metric is not None:
         tables.check_choice("--metric", args.metric, tables.METRICS)
+    if args.kind != "visits" and (args.start is not None or args.stop is not None):
+        from ovde.config import ConfigError
+
+        raise ConfigError("--from / --to: only for --kind visits")
     if args.last < 1:
         from ovde.config import ConfigError
 
@@ -74,7 +88,8 @@ def main(args: argparse.Namespace) -> int:
 
         raise ConfigError(f"--out {out}: exists and is not a directory")
     paths = figures.plot(study, args.kind, out, smooth=args.smooth, key=args.key,
-                         metric=args.metric, last=args.last, spread_kind=args.spread)
+                         metric=args.metric, last=args.last, spread_kind=args.spread,
+                         start=args.start, stop=args.stop)
     for path in study.skipped:
         print(f"ovde: note: {path} has no finished epoch yet; left out", file=sys.stderr)
     print(f"wrote {', '.join(str(p) for p in paths)} ({len(study.runs)} runs)")
