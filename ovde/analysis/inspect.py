@@ -470,7 +470,7 @@ BAR_SERIES: tuple[tuple[str, str], ...] = (
 def plot_actions(data: ActionsData, out_base: Path, title: str) -> list[Path]:
     """Grouped bars per action: the Fig. 3c quantities (left) and DOAC's Q_UB beside the mean
     Q (right); PNG, PDF and CSV (one row per action)."""
-    fig = _figure((11.0, 4.2))
+    fig = _figure((11.0, 4.6))
     left, right = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     n = len(data.labels)
     x = np.arange(n)
@@ -481,15 +481,22 @@ def plot_actions(data: ActionsData, out_base: Path, title: str) -> list[Path]:
     left.axhline(0.0, color="black", lw=0.6)
     left.set_xticks(x, data.labels, rotation=30 if n > 6 else 0)
     left.set_title("OVD-Explorer's terms", fontsize=10)
-    left.legend(fontsize=7, loc="best")
+    left.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1 - 0.08 * (n > 6)),
+                ncol=2)
     left.grid(alpha=0.3, axis="y")
-    w2 = 0.4
-    right.bar(x - w2 / 2, data.values["q_mean"], w2, label="Q (mean, Eq. 11)", color="C4")
-    right.bar(x + w2 / 2, data.values["q_ub"], w2, label="DOAC's Q_UB", color="C5")
-    right.axhline(0.0, color="black", lw=0.6)
+    # Q_UB as bars and the mean Q as marks, on an axis zoomed to them (Q is often far from 0
+    # and beta_UB sigma_Q small beside it).
+    q, ub = data.values["q_mean"], data.values["q_ub"]
+    lo, hi = float(min(q.min(), ub.min())), float(max(q.max(), ub.max()))
+    span = hi - lo if hi > lo else max(abs(hi), 1.0) * 1e-3
+    bottom = lo - 0.5 * span
+    right.bar(x, ub - bottom, 0.6, bottom=bottom, color="C5", label="DOAC's Q_UB")
+    right.plot(x, q, "_", color="black", ms=28, mew=2, label="mean Q (Eq. 11)")
+    right.set_ylim(bottom, hi + 0.3 * span)
     right.set_xticks(x, data.labels, rotation=30 if n > 6 else 0)
-    right.set_title("DOAC: Q_UB = mean Q + β_UB σ_Q", fontsize=10)
-    right.legend(fontsize=7, loc="best")
+    right.set_title("DOAC: Q_UB = mean_k Q_k + β_UB σ_Q (axis not from 0)", fontsize=10)
+    right.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1 - 0.08 * (n > 6)),
+                 ncol=2)
     right.grid(alpha=0.3, axis="y")
     state = ", ".join(f"{v:.3g}" for v in data.state[:6]) + (", ..." if data.state.size > 6
                                                             else "")
