@@ -473,8 +473,8 @@ class StateVisits(Callback):
 
         np.save(self.run_dir / "state_visits.npy", self.counts)
         if self.window:
-            np.savez_compressed(self.run_dir / "state_visits_windows.npz",
-                                **self.windows().to_arrays())
+            arrays: dict[str, Any] = self.windows().to_arrays()
+            np.savez_compressed(self.run_dir / "state_visits_windows.npz", **arrays)
         u = trainer.env.unwrapped
         plots.plot_state_visits(self.counts, self.run_dir / "state_visits.png",
                                 walls=getattr(u, "walls", ()), goal=getattr(u, "goal", None),

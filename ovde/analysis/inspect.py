@@ -361,8 +361,9 @@ def map_data(run: LoadedRun, state: np.ndarray | None = None, n: int = MAP_GRID,
     if ref.shape != (run.obs_dim,):
         raise ConfigError(f"--state: the env's observation has {run.obs_dim} entries; got "
                           f"{ref.size}")
-    return uncertainty_map(run.critic, run.actor, ref, spec[0], spec[1], run.config.ovd,
-                           run.config.oac, n, run.z_noise(seed))
+    (x0, x1), (y0, y1) = spec[1]
+    return uncertainty_map(run.critic, run.actor, ref, spec[0], ((x0, x1), (y0, y1)),
+                           run.config.ovd, run.config.oac, n, run.z_noise(seed))
 
 
 def _is_grid_chaos(env: Any) -> bool:
