@@ -4,7 +4,7 @@ A run directory is a folder holding ``config.yaml`` and ``metrics.csv`` (and, on
 ``summary.json``; docs/runs.md). A sweep directory is any folder with run directories below
 it, at any depth; nothing else in it (an index, logs, figures) is read.
 
-Grouping (docs/tables.md): runs are grouped by *setting* and by *algorithm*. The config keys
+Grouping (docs/experiments.md): runs are grouped by *setting* and by *algorithm*. The config keys
 that differ across the runs are found by comparing the flattened configs
 (``env_kwargs.noise``, ``ovd.explore_step``, ...), leaving out the seed, the algorithm name,
 the OVD settings that an algorithm defines (``ovd.z_pi``, ``ovd.pessimistic``: they follow

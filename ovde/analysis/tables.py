@@ -1,5 +1,5 @@
 """The paper's tables from run files: final return with its spread across seeds, FRG, and
-rliable's IQM and probability of improvement (docs/tables.md).
+rliable's IQM and probability of improvement (docs/experiments.md).
 
 Pure functions of a ``Study`` (``ovde.analysis.collect``); the formatters return text.
 

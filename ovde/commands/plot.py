@@ -1,5 +1,5 @@
 """``ovde plot SWEEP --kind curves|sensitivity|runtime|visits``: the paper's figures from the
-runs below a sweep directory (docs/tables.md, docs/inspect.md).
+runs below a sweep directory (docs/experiments.md, docs/inspect.md).
 
 Nothing heavy is imported at module level: numpy and matplotlib are imported in ``main``.
 """
@@ -19,7 +19,7 @@ examples:
   ovde plot runs/fig6 --kind runtime --out figures/      # Fig. 6
   ovde plot runs/fig7 --kind visits --from 100000 --to 125000   # Fig. 7a-c
 
-writes <kind>.png and <kind>.pdf into --out (visits: also visits.csv). docs/tables.md
+writes <kind>.png and <kind>.pdf into --out (visits: also visits.csv). docs/experiments.md
 explains each figure, docs/inspect.md the visit heatmaps.
 """
 

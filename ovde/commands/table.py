@@ -1,5 +1,5 @@
 """``ovde table SWEEP``: the paper's results table, IQM and probability of improvement of
-the runs below a sweep directory (docs/tables.md).
+the runs below a sweep directory (docs/experiments.md).
 
 Nothing heavy is imported at module level: numpy, rliable and pandas are imported in
 ``main``, so that ``ovde --help`` stays fast.
@@ -20,7 +20,7 @@ examples:
 
 files written to --out: results.md, results.csv, results.tex (the --format ones), iqm.md,
 iqm.csv, pi.md, pi.csv. A run directory is any folder holding config.yaml and metrics.csv,
-at any depth below SWEEP. docs/tables.md explains every column.
+at any depth below SWEEP. docs/experiments.md explains every column.
 """
 
 
