@@ -168,7 +168,8 @@ class Config:
     """When alpha is updated within an update: "after_actor" (the target and the actor loss use
     the alpha of the step before, then alpha is stepped with the actor), or "first" (alpha is
     stepped first on log pi of the actor's sample and the new value is used in the target and
-    the actor loss, as OAC's and DSAC's code and SB3 do)."""
+    the actor loss, as OAC's and DSAC's code do; SB3 reads alpha before its step, like
+    "after_actor")."""
     init_entropy_coef: float = 1.0
     """Starting temperature when ``entropy_coef="auto"``."""
     target_entropy: float | str = "auto"
@@ -210,8 +211,15 @@ class Config:
     config class when the run is built."""
 
     def validate(self) -> Config:
-        """Raise ConfigError naming the first bad setting; return self when all are good."""
+        """Raise ConfigError naming the first bad setting; return self when all are good.
+
+        First every field's type (as ``from_dict`` checks it, so a Config built in Python
+        with ``warmup="Policy"`` or ``seed=1.5`` is refused like ``--set`` would be), then
+        each field's rule.
+        """
         from ovde.registry import ALGORITHMS
+
+        _check_types(self, "")
 
         _check(self.algo in ALGORITHMS, "algo", self.algo,
                f"unknown algorithm; choose one of {', '.join(sorted(ALGORITHMS))}")
@@ -323,6 +331,33 @@ class Config:
         self.validate()
         spec = get_algorithm(self.algo)
         return self.with_overrides(dict(spec.overrides)) if spec.overrides else self
+
+
+def merge_settings(base: dict[str, Any], over: dict[str, Any],
+                   replace: tuple[str, ...] = ("env_kwargs",)) -> dict[str, Any]:
+    """``over`` on top of ``base``; nested sections are merged key by key, except the keys in
+    ``replace``, which ``over`` replaces whole (a preset's or config file's ``env_kwargs`` are
+    the env's arguments, not additions to another env's)."""
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict) and k not in replace:
+            out[k] = merge_settings(out[k], v, replace)
+        else:
+            out[k] = v
+    return out
+
+
+def _check_types(obj: Any, prefix: str) -> None:
+    """ConfigError unless every field of the config dataclass ``obj`` (and of its sections)
+    has a value of its declared type."""
+    for name, typ in _hints(type(obj)).items():
+        value = getattr(obj, name)
+        if isinstance(typ, type) and dataclasses.is_dataclass(typ):
+            if not isinstance(value, typ):
+                raise ConfigError(f"{prefix}{name}={value!r}: expected a {typ.__name__}")
+            _check_types(value, f"{prefix}{name}.")
+        else:
+            _coerce(prefix + name, typ, value)
 
 
 def _tuples_to_lists(obj: Any) -> Any:

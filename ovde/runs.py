@@ -126,6 +126,16 @@ def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str
     return saved, state
 
 
+def _callback_state(state: dict[str, Any]) -> dict[str, Any]:
+    """The callbacks' part of a checkpoint; a checkpoint of ovde before callbacks kept its
+    state-visit counts under ``visit_counts``."""
+    if "callbacks" in state:
+        return state["callbacks"]
+    if "visit_counts" in state:
+        return {"StateVisits": {"counts": state["visit_counts"]}}
+    return {}
+
+
 def _clear_partial(run_dir: Path) -> None:
     """Remove what a run stopped before its first checkpoint left (metrics, events)."""
     for name in ("metrics.csv", "summary.json"):
@@ -213,17 +223,18 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
         raise ConfigError(f"config must be an ovde.Config; got {type(config).__name__}")
     if tensorboard and out_dir is not None:  # fail before building or writing anything
         TensorBoard.writer_class()
-    user = CallbackList(callbacks).callbacks  # checked before anything is built
+    user = CallbackList(callbacks)  # checked before anything is built
 
-    trainer = Trainer(config)
+    trainer: Trainer | None = None
     stop = _StopFlag()
     try:
+        trainer = Trainer(config)
         if state is not None:
             trainer.load_state_dict(state)  # before the callbacks: they take their own state
         ckpt = run_callbacks(trainer, out_dir, tensorboard=tensorboard, progress=progress,
-                             user=user)
+                             user=user.callbacks)
         if state is not None:
-            trainer.callbacks.load_state_dict(state.get("callbacks", {}))
+            trainer.callbacks.load_state_dict(_callback_state(state))
         if out_dir is not None:
             if restart:
                 _clear_partial(out_dir)
@@ -235,11 +246,11 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
         trainer.callbacks.on_run_start(trainer, out_dir)
         if handle_signals:
             stop.install()
-        while not trainer.done:
+        while not trainer.finished:
             row = trainer.run_epoch(stop=stop)
-            if trainer.done:
-                break
-            if row is None or stop():  # a signal: checkpoint, then stop
+            # A signal: checkpoint, then stop. Mid-epoch (row None; also after the last step,
+            # whose epoch is then finished on resume) or at an epoch's end before the last.
+            if row is None or (not trainer.finished and stop()):
                 if ckpt is not None:
                     ckpt.save(trainer)
                 raise RunInterrupted(stop.signum or signal.SIGINT, trainer.env_steps, out_dir)
@@ -254,10 +265,11 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
         trainer.callbacks.on_run_end(trainer)
     finally:
         stop.restore()
-        try:
-            trainer.callbacks.close()
+        try:  # every callback is closed, also when the Trainer could not be built
+            (trainer.callbacks if trainer is not None else user).close()
         finally:
-            trainer.close()
+            if trainer is not None:
+                trainer.close()
     return RunResult(trainer.config, trainer.metrics, out_dir, trainer.wall_s, trainer.env_steps)
 
 

@@ -42,6 +42,7 @@ from typing import Any
 from ovde import Config, ConfigError
 from ovde import train as train_run
 from ovde.checkpoint import latest_checkpoint
+from ovde.config import merge_settings
 from ovde.presets import load_preset
 
 FORMAT = "ovde-sweep/1"
@@ -397,7 +398,7 @@ def expand(spec: SweepSpec) -> list[RunPlan]:
         Config(algo=algo).validate()
     base = Config().to_dict()
     if spec.preset is not None:
-        base = _merge(base, load_preset(spec.preset))
+        base = merge_settings(base, load_preset(spec.preset))
     base_cfg = Config.from_dict(base)
     labels = _id_keys(spec.grid)
     combos = list(itertools.product(*spec.grid.values())) if spec.grid else [()]
@@ -429,16 +430,6 @@ def expand(spec: SweepSpec) -> list[RunPlan]:
             made_envs.add(key)
         plans.append(RunPlan(run_id, cfg, algo, env.name, seed, grid))
     return plans
-
-
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "env_kwargs":
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
 
 
 def _check_env(env_id: str, env_kwargs: dict[str, Any]) -> None:

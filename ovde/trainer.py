@@ -135,6 +135,7 @@ class Trainer:
     """
 
     def __init__(self, config: Config, callbacks: Iterable[Callback] = ()) -> None:
+        self.callbacks = CallbackList(callbacks)
         config = config.resolved()
         self.config = config
         self.device = torch.device(config.device)
@@ -149,7 +150,17 @@ class Trainer:
         spec = get_algorithm(config.algo)
 
         self.env = make_env(config)
-        self.eval_env = make_env(config)
+        try:
+            self.eval_env = make_env(config)
+            self._build(config, spec)
+        except BaseException:
+            self.env.close()
+            if hasattr(self, "eval_env"):
+                self.eval_env.close()
+            raise
+
+    def _build(self, config: Config, spec: Any) -> None:
+        """Everything after the envs: spaces, streams, learner, explorer, buffer, counters."""
         obs_space = self.env.observation_space
         act_space: gym.spaces.Box = self.env.action_space  # type: ignore[assignment]
         self.obs_dim = int(obs_space.shape[0])  # type: ignore[index]
@@ -190,7 +201,6 @@ class Trainer:
         self.epoch_train_returns: list[float] = []
         self.last_means: dict[str, float] = {}
         """The last epoch's means of every per-step quantity (losses, diagnostics)."""
-        self.callbacks = CallbackList(callbacks)
 
     # -- acting --------------------------------------------------------------------------
     def to_env_action(self, action: np.ndarray) -> np.ndarray:
@@ -331,7 +341,14 @@ class Trainer:
 
     @property
     def done(self) -> bool:
+        """All env steps taken (the last epoch may still need its evaluation)."""
         return self.env_steps >= self.config.total_steps
+
+    @property
+    def finished(self) -> bool:
+        """All env steps taken and every epoch evaluated: the run is complete."""
+        spe = self.config.steps_per_epoch
+        return self.done and self.epoch == -(-self.config.total_steps // spe)
 
     def nonfinite(self) -> str | None:
         """What went non-finite in the epoch just finished, or None.

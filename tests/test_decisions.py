@@ -90,6 +90,23 @@ def test_policy_warmup_samples_the_untrained_policy_without_the_explorer():
         np.testing.assert_allclose(a, torch.tanh(mean + std * eps)[0].numpy(), atol=1e-6)
 
 
+def test_policy_warmup_in_the_loop_calls_no_explorer_and_no_update(monkeypatch):
+    cfg = Config(algo="ovde_g", env_id="ovde/GridChaos-v0", learning_starts=150,
+                 warmup="policy", **{**SMALL, "total_steps": 200, "steps_per_epoch": 100})
+    trainer = Trainer(cfg)
+    explorer_calls, updates = [], []
+    real_bm, real_update = trainer.explorer.behaviour_mean, trainer.update
+    monkeypatch.setattr(trainer.explorer, "behaviour_mean",
+                        lambda *a: (explorer_calls.append(trainer.env_steps), real_bm(*a))[1])
+    monkeypatch.setattr(trainer, "update", lambda: (updates.append(trainer.env_steps),
+                                                    real_update())[1])
+    trainer.run_epoch()
+    trainer.run_epoch()
+    # Steps 1-150 (env_steps 0-149 when acting) are the warm-up: no explorer, no update.
+    assert explorer_calls == list(range(150, 200))
+    assert updates == list(range(151, 201))
+
+
 def test_updates_come_in_blocks_of_train_every(monkeypatch):
     cfg = Config(algo="dsac", env_id="ovde/GridChaos-v0", learning_starts=20, train_every=10,
                  updates_per_step=2, **{**SMALL, "total_steps": 65, "steps_per_epoch": 65})
@@ -130,7 +147,7 @@ def test_init_schemes_bounds():
         assert w1.abs().max() <= 32 ** -0.5 and w1.abs().max() > 0.9 * 32 ** -0.5
         assert torch.all(b0 == RLKIT_HIDDEN_BIAS) and torch.all(b1 == RLKIT_HIDDEN_BIAS)
         assert w2.abs().max() <= last_bound and b2.abs().max() <= last_bound
-        assert w2.abs().max() > 0.8 * last_bound
+        assert w2.abs().max() > 0.8 * last_bound and b2.abs().max() > 0.5 * last_bound
     assert (RLKIT_CRITIC_LAST, RLKIT_POLICY_LAST) == (3e-3, 1e-3)
     # torch's nn.Linear default: U(+-1/sqrt(fan_in)) for weights and biases alike.
     tl = DSAC(Config(algo="dsac", hidden_sizes=(64, 32)), 5, 3, torch.Generator().manual_seed(0))
@@ -156,9 +173,18 @@ def test_no_two_random_streams_of_runs_s_and_s_plus_1_are_the_same():
     assert old[(1, 0)] == old[(0, 1)]
 
 
-def test_temperature_first_uses_the_new_alpha_in_the_same_update():
+def test_temperature_first_uses_the_new_alpha_in_the_same_update(monkeypatch):
+    from ovde import losses
     from ovde.learners.dsac import DSAC
     from ovde.replay import Batch
+
+    # The alpha that reaches the target (Eq. 4) and the actor loss (Eq. 5), as passed.
+    passed = {}
+    real_target, real_actor = losses.soft_quantile_target, losses.actor_loss
+    monkeypatch.setattr(losses, "soft_quantile_target", lambda *a: (
+        passed.__setitem__("target", float(a[-1])), real_target(*a))[1])
+    monkeypatch.setattr(losses, "actor_loss", lambda q, lp, alpha: (
+        passed.__setitem__("actor", float(alpha)), real_actor(q, lp, alpha))[1])
 
     g = torch.Generator().manual_seed(3)
     batch = Batch(obs=torch.randn(32, 5, generator=g), action=torch.rand(32, 2, generator=g),
@@ -170,7 +196,8 @@ def test_temperature_first_uses_the_new_alpha_in_the_same_update():
                               temperature_update=order), 5, 2, torch.Generator().manual_seed(0))
         before = float(learner.entropy_coef)
         m = learner.update(batch)
-        seen[order] = (before, float(m["entropy_coef"]), float(learner.entropy_coef))
+        assert passed["target"] == passed["actor"] == float(m["entropy_coef"])
+        seen[order] = (before, passed["target"], float(learner.entropy_coef))
     before, used, after = seen["after_actor"]
     assert used == before and after != before  # read before its step
     before, used, after = seen["first"]

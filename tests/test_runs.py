@@ -306,3 +306,56 @@ def test_progress_bar_mode_shows_steps_rate_and_eval():
     p.close()
     text = buf.getvalue()
     assert "600/1000" in text and "step/s" in text and "eval=3.25" in text
+
+
+class _SignalAt(ovde.Callback):
+    """Sends SIGTERM to this process after env step ``step`` (ovde.train's handler then
+    checkpoints and raises RunInterrupted)."""
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+
+    def on_step(self, trainer, step):
+        if trainer.env_steps == self.step:
+            import os
+
+            os.kill(os.getpid(), signal.SIGTERM)
+
+
+REFERENCE_LOOP = dict(algo="ovde_g", env_id="ovde/GridChaos-v0", seed=3, total_steps=600,
+                      steps_per_epoch=100, learning_starts=150, warmup="policy",
+                      train_every=50, temperature_update="first", init="rlkit", batch_size=16,
+                      hidden_sizes=(16, 16), n_quantiles=4, eval_episodes=1,
+                      checkpoint_every=2, torch_threads=1, deterministic=True)
+
+
+@pytest.mark.parametrize("stop_at", [120, 275, 600], ids=["mid-warmup", "mid-block", "last-step"])
+def test_signal_then_resume_is_exact_with_the_reference_loop(tmp_path, stop_at):
+    # The reference-loop options (policy warm-up, update blocks, temperature first, rlkit
+    # init) resume exactly from a checkpoint taken in the warm-up, in the middle of an update
+    # block's steps, and after the very last step (whose epoch is then evaluated on resume).
+    cfg = Config(**REFERENCE_LOOP)
+    ovde.train(cfg, tmp_path / "ref")
+    with pytest.raises(ovde.RunInterrupted):
+        ovde.train(cfg, tmp_path / "run", callbacks=[_SignalAt(stop_at)], handle_signals=True)
+    saved = json.loads((tmp_path / "run" / "checkpoints" / "latest.json").read_text())
+    assert saved["env_steps"] == stop_at
+    assert not (tmp_path / "run" / "summary.json").exists()
+    ovde.train(None, tmp_path / "run", resume=True)
+    assert _rows_without_wall(tmp_path / "run" / "metrics.csv") == \
+        _rows_without_wall(tmp_path / "ref" / "metrics.csv")
+    assert len(_rows_without_wall(tmp_path / "run" / "metrics.csv")) == 6
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["epochs"] == 6
+
+
+def test_paper_presets_use_the_reference_loop():
+    ref = load_preset("paper-reference")
+    assert ref == {"warmup": "policy", "learning_starts": 10000, "train_every": 1000,
+                   "temperature_update": "first", "init": "rlkit"}
+    for name in ("paper-gridchaos", "paper-mujoco", "paper-noisy-mujoco"):
+        p = load_preset(name)
+        for k in ("warmup", "learning_starts", "temperature_update", "init"):
+            assert p[k] == ref[k], (name, k)
+        assert p["train_every"] == p["steps_per_epoch"], name  # one block per epoch
+    g = load_preset("paper-gridchaos")
+    assert g["env_kwargs"] == {"noise": "S", "noise_model": "mapped"}

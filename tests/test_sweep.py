@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ast
 import csv
+import importlib
 import json
 import os
 import shutil
@@ -70,7 +71,7 @@ def test_expand_gives_readable_ids_in_order_and_applies_settings_in_order():
         "preset": "paper-gridchaos", "algos": "ovde_g,dsac", "seeds": "3-4",
         "envs": ["ovde/GridChaos-v0"],
         "grid": {"ovd.explore_step": [0.01, 0.1], "env_kwargs.noise": ["S", "F"]},
-        "set": {"ovd": {"beta": 2.4}, "batch_size": 64}, "budget": 5000})
+        "set": {"ovd": {"beta": 2.4}, "batch_size": 64}, "budget": 15000})
     plans = lib.expand(spec)
     # 2 algos x 1 env x (2 x 2) grid x 2 seeds = 16 runs; seed outermost, algo innermost.
     assert len(plans) == 16
@@ -81,9 +82,10 @@ def test_expand_gives_readable_ids_in_order_and_applies_settings_in_order():
     assert plans[-1].run_id == "dsac__GridChaos-v0__explore_step=0.1__noise=F__s4"
     cfg = plans[2].config
     assert (cfg.algo, cfg.seed, cfg.env_id) == ("ovde_g", 3, "ovde/GridChaos-v0")
-    assert cfg.ovd.explore_step == 0.01 and cfg.env_kwargs == {"noise": "F"}
+    assert cfg.ovd.explore_step == 0.01
+    assert cfg.env_kwargs == {"noise": "F", "noise_model": "mapped"}  # the grid over the preset
     assert cfg.ovd.beta == 2.4 and cfg.batch_size == 64
-    assert cfg.total_steps == 5000              # budget over the preset's 125000
+    assert cfg.total_steps == 15000             # budget over the preset's 125000
     assert cfg.steps_per_epoch == 100 and cfg.buffer_size == 100_000   # the preset
     assert cfg.torch_threads == 1               # the sweep's default (DEFAULT_TORCH_THREADS)
     assert plans[2].grid == {"ovd.explore_step": 0.01, "env_kwargs.noise": "F"}
@@ -112,13 +114,13 @@ def test_parse_seeds_rejects(text):
 
 
 def test_flags_over_a_suite():
-    spec = lib.spec_with_flags(lib.load_suite("table5"), seeds="0-1", budget=2000,
+    spec = lib.spec_with_flags(lib.load_suite("table5"), seeds="0-1", budget=20000,
                                grid=["env_kwargs.noise=S,A"], sets=["ovd.beta=1.5"],
                                algos="dsac,ovde_g")
     plans = lib.expand(spec)
     assert len(plans) == 2 * 2 * 2              # seeds x noise rows x algos
     assert plans[0].run_id == "dsac__GridChaos-v0__noise=S__s0"
-    assert {p.config.total_steps for p in plans} == {2000}
+    assert {p.config.total_steps for p in plans} == {20000}
     assert {p.config.ovd.beta for p in plans} == {1.5}
 
 
@@ -176,7 +178,7 @@ def test_index_is_always_readable_while_it_is_rewritten(tmp_path):
 
 
 def test_the_cli_module_imports_nothing_heavy_at_module_level():
-    tree = ast.parse(Path(sys.modules["ovde.commands.sweep"].__file__).read_text())
+    tree = ast.parse(Path(importlib.import_module("ovde.commands.sweep").__file__).read_text())
     names = set()
     for node in tree.body:
         if isinstance(node, ast.Import):

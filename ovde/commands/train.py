@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ovde.config import Config, ConfigError
+from ovde.config import Config, ConfigError, merge_settings
 
 if TYPE_CHECKING:
     from ovde.progress import Mode
@@ -94,9 +94,9 @@ def build_config(args: argparse.Namespace) -> Config:
     data = Config().to_dict()
     data["env_id"] = "ovde/GridChaos-v0"  # the CLI's default env, as --help says
     if args.preset is not None:
-        data = _merge(data, load_preset(args.preset))
+        data = merge_settings(data, load_preset(args.preset))
     if args.config is not None:
-        data = _merge(data, load_config_yaml(args.config).to_dict())
+        data = merge_settings(data, load_config_yaml(args.config).to_dict())
     cfg = Config.from_dict(data)
     flags = {"algo": args.algo, "env_id": args.env, "seed": args.seed,
              "total_steps": args.total_steps, "device": args.device}
@@ -104,16 +104,6 @@ def build_config(args: argparse.Namespace) -> Config:
     if args.overrides:
         cfg = cfg.with_overrides(list(args.overrides))
     return cfg
-
-
-def _merge(base: dict, over: dict) -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict) and k != "env_kwargs":
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = v
-    return out
 
 
 def _default_run_dir(cfg: Config) -> Path:

@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from ovde.config import ConfigError
+from ovde.config import ConfigError, merge_settings
 
 
 def preset_names() -> list[str]:
@@ -39,16 +39,8 @@ def load_preset(name: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
         raise ConfigError(f"preset={name!r}: expected a mapping")
     out: dict[str, Any] = {}
     for base in data.pop("include", []) or []:
-        out = merge(out, load_preset(base, (*_seen, name)))
-    return merge(out, data)
-
-
-def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """``over`` on top of ``base``, nested sections merged key by key (``env_kwargs`` too)."""
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
+        out = merge_settings(out, load_preset(base, (*_seen, name)), replace=())
+    return merge_settings(out, data, replace=())
 
 
 def describe(name: str) -> str:
