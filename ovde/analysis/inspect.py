@@ -392,6 +392,14 @@ def run_visit_windows(run_dir: Path) -> tuple[VisitWindows, dict[str, Any]]:
     if npz.is_file():
         with np.load(npz, allow_pickle=False) as a:
             return VisitWindows.from_arrays(a), cfg
+    whole = run_dir / "state_visits.npy"
+    if whole.is_file() and not (run_dir / "checkpoints" / "latest.json").is_file():
+        # A finished run kept without checkpoints (e.g. committed study results) or written
+        # before visit windows existed: its whole-run heatmap is the one window.
+        import torch
+
+        counts = np.load(whole, allow_pickle=False)
+        return StateVisits.windows_from_state({"counts": torch.from_numpy(counts)}), cfg
     path, manifest = find_checkpoint(run_dir / "checkpoints")
     state = load_checkpoint(path, manifest).get("callbacks", {}).get("StateVisits")
     if state is None:
