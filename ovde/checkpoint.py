@@ -62,19 +62,46 @@ def save_checkpoint(folder: Path, state: dict[str, Any], env_steps: int) -> Path
     older checkpoints. Returns the new file's path."""
     import io
 
-    folder.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()
-    torch.save({"format": FORMAT, **state}, buf)
-    data = buf.getvalue()
     path = folder / f"step_{env_steps:09d}.pt"
-    _atomic_write_bytes(path, data)
-    manifest = {"format": FORMAT, "file": path.name, "env_steps": int(env_steps),
-                "size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-    _atomic_write_bytes(folder / MANIFEST, (json.dumps(manifest, indent=1) + "\n").encode())
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        buf = io.BytesIO()
+        torch.save({"format": FORMAT, **state}, buf)
+        data = buf.getvalue()
+        _atomic_write_bytes(path, data)
+        manifest = {"format": FORMAT, "file": path.name, "env_steps": int(env_steps),
+                    "size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+        _atomic_write_bytes(folder / MANIFEST,
+                            (json.dumps(manifest, indent=1) + "\n").encode())
+    except OSError as exc:  # disk full, read-only, permissions: the previous one stays named
+        raise CheckpointError(f"{path}: checkpoint could not be written "
+                              f"({exc.strerror or exc}){_discard_partial(folder, path)}"
+                              ) from None
     for old in folder.glob("step_*.pt"):
         if old.name != path.name:
             old.unlink(missing_ok=True)
     return path
+
+
+def _discard_partial(folder: Path, path: Path) -> str:
+    """Remove what a failed ``save_checkpoint`` left: the temporary files, and ``path`` if the
+    manifest does not name it. Returns the end of the error message (what is kept)."""
+    for p in (path.with_name(path.name + ".tmp"), folder / (MANIFEST + ".tmp")):
+        try:
+            p.unlink(missing_ok=True)
+        except OSError:  # e.g. a read-only folder: a stray .tmp is never read
+            pass
+    try:
+        found = latest_checkpoint(folder)
+    except CheckpointError:
+        found = None
+    if found is None or found[0] != path:
+        try:
+            path.unlink(missing_ok=True)
+        except OSError:
+            pass
+    return (f"; the last good checkpoint {found[0]} is kept" if found is not None
+            else "; there is no earlier checkpoint")
 
 
 def latest_checkpoint(folder: Path) -> tuple[Path, dict[str, Any]] | None:
@@ -116,8 +143,11 @@ def load_checkpoint(path: Path, manifest: dict[str, Any] | None = None) -> dict[
             state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any failure to parse means a bad file
         raise CheckpointError(f"{path}: {_explain(exc)}") from None
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
+    if not isinstance(state, dict) or "format" not in state:
         raise CheckpointError(f"{path}: not an ovde checkpoint (expected format {FORMAT!r})")
+    if state["format"] != FORMAT:
+        raise CheckpointError(f"{path}: checkpoint format {state['format']!r}; this ovde reads "
+                              f"{FORMAT!r} only (resume it with the ovde version that wrote it)")
     return state
 
 

@@ -9,7 +9,10 @@ YAML, and ``with_overrides`` applies ``key=value`` strings such as ``ovd.explore
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import numbers
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -27,6 +30,16 @@ class ConfigError(ValueError):
 def _check(cond: bool, name: str, value: Any, why: str) -> None:
     if not cond:
         raise ConfigError(f"{name}={value!r}: {why}")
+
+
+SEED_LIMIT = 2**32
+"""Seeds are ints in [0, 2**32): the narrowest range of the seeding APIs a run reaches.
+``numpy.random.SeedSequence`` (ovde's streams) and Gymnasium's ``reset(seed=...)`` take any
+int >= 0 and refuse negatives; ``torch.Generator.manual_seed`` takes < 2**64; numpy's legacy
+``np.random.seed`` (Stable-Baselines3's ``set_random_seed``, ``ovde.integrations.sb3``) takes
+< 2**32 only (tests/test_reliability.py checks each library's limit)."""
+
+_DEVICE = re.compile(r"cpu|cuda(:[0-9]+)?")
 
 
 @dataclass(frozen=True)
@@ -204,6 +217,8 @@ class Config:
 
         _check(self.algo in ALGORITHMS, "algo", self.algo,
                f"unknown algorithm; choose one of {', '.join(sorted(ALGORITHMS))}")
+        _check(0 <= self.seed < SEED_LIMIT, "seed", self.seed,
+               "must be an int in [0, 2**32) (numpy's and Gymnasium's seeding refuse negatives)")
         _check(self.total_steps > 0, "total_steps", self.total_steps, "must be > 0")
         _check(self.steps_per_epoch > 0, "steps_per_epoch", self.steps_per_epoch, "must be > 0")
         _check(self.learning_starts >= 0, "learning_starts", self.learning_starts,
@@ -232,8 +247,8 @@ class Config:
             _check(self.target_entropy == "auto", "target_entropy", self.target_entropy,
                    "must be 'auto' or a number")
         _check(self.eval_episodes >= 0, "eval_episodes", self.eval_episodes, "must be >= 0")
-        _check(self.device == "cpu" or self.device.startswith("cuda"), "device", self.device,
-               "must be 'cpu' or 'cuda'")
+        _check(_DEVICE.fullmatch(self.device) is not None, "device", self.device,
+               "must be 'cpu', 'cuda' or 'cuda:<index>'")
         _check(self.torch_threads >= 0, "torch_threads", self.torch_threads, "must be >= 0")
         _check(self.checkpoint_every >= 0, "checkpoint_every", self.checkpoint_every,
                "must be >= 0")
@@ -241,7 +256,56 @@ class Config:
                "must be >= 0")
         for key in nested_sections():
             getattr(self, key).validate()
+        self._check_together()
         return self
+
+    def __post_init__(self) -> None:
+        """Every field through ``_coerce`` by its real type, as ``from_dict`` and ``--set`` do:
+        ``Config(hidden_sizes=[64, 64])`` holds the tuple (64, 64), ``Config(seed="3")`` is a
+        ConfigError naming ``seed``. So the Python API, presets, config files and ``--set``
+        share one path: coercion here, then ``validate``."""
+        for name, typ in _hints(type(self)).items():
+            value = getattr(self, name)
+            if dataclasses.is_dataclass(typ):
+                new = _coerce_section(name, typ, value)  # type: ignore[arg-type]
+            else:
+                new = _coerce(name, typ, value)
+            if new is not value:
+                object.__setattr__(self, name, new)
+
+    def _check_together(self) -> None:
+        """Settings that constrain each other (docs/runs.md, "Bad input"), checked after each
+        alone is good. Errors: a batch larger than the replay can ever hold, and a run in
+        which no update would ever happen (unless ``updates_per_step=0`` asks for that).
+        Fine, by design: ``steps_per_epoch > total_steps`` (one shorter epoch), a
+        ``checkpoint_every`` beyond the run's epochs or both cadences 0 (the final and the
+        signal checkpoints only), ``learning_starts < batch_size`` (early batches repeat
+        transitions: sampling is with replacement), ``eval_episodes=0`` (no evaluation:
+        the eval columns are nan)."""
+        capacity = min(self.buffer_size, self.total_steps)
+        if self.batch_size > capacity:
+            limit = (f"buffer_size={self.buffer_size}" if self.buffer_size <= self.total_steps
+                     else f"total_steps={self.total_steps}")
+            raise ConfigError(
+                f"batch_size={self.batch_size} with {limit}: a batch is drawn from the replay, "
+                f"which never holds more than min(buffer_size, total_steps) = {capacity} "
+                "transitions; need batch_size <= that")
+        if self.updates_per_step == 0:
+            return
+        first_block = self.learning_starts + self.train_every
+        if self.learning_starts >= self.total_steps:
+            raise ConfigError(
+                f"learning_starts={self.learning_starts} with total_steps={self.total_steps}: "
+                "no update would ever happen (updates begin after learning_starts env steps); "
+                "need learning_starts < total_steps, or updates_per_step=0 for a run without "
+                "learning")
+        if first_block > self.total_steps:
+            raise ConfigError(
+                f"train_every={self.train_every} with learning_starts={self.learning_starts} "
+                f"and total_steps={self.total_steps}: no update would ever happen (the first "
+                f"block of updates comes after learning_starts + train_every = {first_block} "
+                "env steps); need learning_starts + train_every <= total_steps, or "
+                "updates_per_step=0 for a run without learning")
 
     # -- serialisation -------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -375,12 +439,17 @@ def _coerce(name: str, typ: Any, value: Any) -> Any:
             raise bad
         if isinstance(value, int):
             return value
-        if isinstance(value, float) and value.is_integer():
+        if isinstance(value, numbers.Integral):  # e.g. numpy.int64 from np.arange
+            return int(value)
+        if isinstance(value, numbers.Real) and math.isfinite(value) \
+                and float(value).is_integer():
             return int(value)
         raise bad
     if typ is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise bad
+        if type(value) is float and math.isfinite(value):
+            return value
         v = float(value)
         if not math.isfinite(v):
             raise ConfigError(f"{name}={value!r}: must be finite")
@@ -418,6 +487,23 @@ def _coerce(name: str, typ: Any, value: Any) -> Any:
             return dict(value)
         raise ConfigError(f"{name}={value!r}: expected a mapping")
     raise TypeError(f"config field {name}: unsupported annotation {typ!r}")
+
+
+def _coerce_section(name: str, cls: type, value: Any) -> Any:
+    """A nested section (``ovd``, ``oac``, ``rnd``) with each field coerced; a mapping is
+    read as the section (``Config(ovd={"beta": 2.0})``)."""
+    if isinstance(value, dict):
+        return _from_dict(cls, value, prefix=f"{name}.")
+    if not isinstance(value, cls):
+        raise ConfigError(f"{name}={value!r}: expected {cls.__name__} or a mapping")
+    changed = {}
+    for f, typ in _hints(cls).items():
+        v = getattr(value, f)
+        new = (_coerce_section(f"{name}.{f}", typ, v) if dataclasses.is_dataclass(typ)
+               else _coerce(f"{name}.{f}", typ, v))
+        if new is not v:
+            changed[f] = new
+    return dataclasses.replace(value, **changed) if changed else value
 
 
 def _from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
@@ -466,17 +552,52 @@ def write_config_yaml(path: str | Path, config: Config) -> None:
 
 
 def load_config_yaml(path: str | Path) -> Config:
-    """Read a config file written by ``write_config_yaml`` (or by hand); ConfigError if bad."""
+    """Read a config file written by ``write_config_yaml`` (or by hand); ConfigError if bad.
+
+    Every problem is one ConfigError line that names the file: unreadable, not UTF-8, not
+    valid YAML (with the line and column), a key given twice in one mapping (YAML requires
+    unique keys; PyYAML would silently keep the last), not a mapping, or a bad setting.
+    """
     import yaml
 
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.load(p.read_text(encoding="utf-8"), Loader=_unique_key_loader())
     except OSError as exc:
-        raise ConfigError(f"config file {p}: {exc.strerror}") from None
+        raise ConfigError(f"config file {p}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {p}: not UTF-8 text (byte {exc.object[exc.start]:#04x} "
+                          f"at offset {exc.start})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "syntax error"
-        raise ConfigError(f"config file {p}: not valid YAML{where} ({problem})") from None
-    return Config.from_dict(data or {})
+        raise ConfigError(f"config file {p}: not valid YAML{where} "
+                          f"({' '.join(str(problem).split())})") from None
+    try:
+        return Config.from_dict(data if data is not None else {})
+    except ConfigError as exc:
+        raise ConfigError(f"config file {p}: {exc}") from None
+
+
+@functools.cache
+def _unique_key_loader() -> type:
+    """A ``yaml.SafeLoader`` subclass (built on first use: ``import ovde`` needs no yaml)."""
+    import yaml
+
+    class UniqueKeyLoader(yaml.SafeLoader):
+        """PyYAML's safe loader, refusing a key that appears twice in one mapping."""
+
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=deep)
+                line = key_node.start_mark.line + 1
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} appears twice (lines {seen[key]} and {line})",
+                        key_node.start_mark)
+                seen[key] = line
+            return super().construct_mapping(node, deep=deep)
+
+    return UniqueKeyLoader

@@ -35,8 +35,9 @@ from ovde.callbacks import (
     position_spec,
 )
 from ovde.config import Config, ConfigError, load_config_yaml, write_config_yaml
-from ovde.errors import NonFiniteError, RunError, RunFinished, RunInterrupted
+from ovde.errors import CheckpointError, NonFiniteError, RunError, RunFinished, RunInterrupted
 from ovde.progress import Mode as ProgressMode
+from ovde.runlock import LOCK_NAME, RunLock, holder, in_use_error
 
 if TYPE_CHECKING:
     from ovde.trainer import Trainer
@@ -114,7 +115,12 @@ def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str
         state = None
     else:
         state = load_checkpoint(*found)
-        saved = checkpoint_config(state)
+        try:
+            saved = checkpoint_config(state)
+        except (ConfigError, KeyError, TypeError, ValueError) as exc:  # e.g. another version's
+            raise CheckpointError(f"{found[0]}: its config does not fit this ovde "
+                                  f"{_ovde_version()} (checkpoint written by ovde "
+                                  f"{_written_by(state)}): {exc}") from None
     if config is not None and config.resolved() != saved:
         raise RunError(f"--resume {run_dir}: the given config differs from the run's; "
                        "a resumed run keeps its own config")
@@ -124,6 +130,35 @@ def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str
             raise RunFinished(f"run {run_dir} is already finished ({meta_steps} of "
                               f"{saved.total_steps} steps, summary.json written); nothing to do")
     return saved, state
+
+
+def _ovde_version() -> str:
+    from ovde import __version__
+
+    return __version__
+
+
+def _written_by(state: dict[str, Any]) -> str:
+    """The ovde version recorded in a checkpoint ("unknown" before versions were recorded)."""
+    try:
+        return str(json.loads(state["meta"]).get("ovde_version", "unknown"))
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return "unknown"
+
+
+def _is_empty_dir(path: Path) -> bool:
+    """True for a folder holding nothing but, perhaps, a run lock file."""
+    return path.is_dir() and all(p.name == LOCK_NAME for p in path.iterdir())
+
+
+def _manifest(run_dir: Path) -> dict[str, Any] | None:
+    from ovde.checkpoint import latest_checkpoint
+
+    try:
+        found = latest_checkpoint(run_dir / "checkpoints")
+    except CheckpointError:
+        return None
+    return found[1] if found is not None else None
 
 
 def _clear_partial(run_dir: Path) -> None:
@@ -183,7 +218,10 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
             RunInterrupted (main thread only).
 
     Raises:
-        ConfigError, RunError, CheckpointError: before anything is written.
+        ConfigError, RunError, CheckpointError: before anything is written (a bad setting, a
+            run directory in use by another process, a checkpoint that does not fit).
+        RunError: a write failed mid-run (disk full, read-only, permissions); the message
+            names the file and the last good checkpoint, which is kept.
         RunFinished: ``resume`` of a finished run (nothing is done).
         NonFiniteError: training diverged; the last good checkpoint is kept.
         RunInterrupted: a signal stopped the run (a checkpoint was written first).
@@ -193,13 +231,15 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
     out_dir = Path(run_dir) if run_dir is not None else None
     state = None
     restart = False
+    if out_dir is not None and (busy := holder(out_dir)) is not None:
+        raise in_use_error(out_dir, busy)  # refused before anything is read or built
+    seen = _manifest(out_dir) if resume and out_dir is not None else None
     if resume:
         if out_dir is None:
             raise RunError("resume needs the run directory")
         config, state = _open_resume(out_dir, config)
         restart = state is None
-    elif out_dir is not None and out_dir.exists() and (
-            not out_dir.is_dir() or any(out_dir.iterdir())):
+    elif out_dir is not None and out_dir.exists() and not _is_empty_dir(out_dir):
         if out_dir.is_dir() and (out_dir / "config.yaml").is_file() \
                 and not _has_checkpoint(out_dir):
             raise RunError(f"--run-dir {out_dir} holds a run stopped before its first "
@@ -211,19 +251,27 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
         raise ConfigError("a config is needed")
     if not isinstance(config, Config):
         raise ConfigError(f"config must be an ovde.Config; got {type(config).__name__}")
+    config.validate()  # every setting and their combinations, before anything is built
     if tensorboard and out_dir is not None:  # fail before building or writing anything
         TensorBoard.writer_class()
     user = CallbackList(callbacks).callbacks  # checked before anything is built
 
     trainer = Trainer(config)
     stop = _StopFlag()
+    lock = RunLock(out_dir) if out_dir is not None else None
+    writing = False  # from the first write on, a failed write is one line with the remedy
     try:
-        if state is not None:
-            trainer.load_state_dict(state)  # before the callbacks: they take their own state
+        if lock is not None:
+            _lock_run_dir(lock, out_dir, resume=resume, seen=seen, progress=progress)
+        if state is not None:  # before the callbacks: they take their own state
+            _restore(lambda: trainer.load_state_dict(state), out_dir, state)
         ckpt = run_callbacks(trainer, out_dir, tensorboard=tensorboard, progress=progress,
                              user=user)
         if state is not None:
-            trainer.callbacks.load_state_dict(state.get("callbacks", {}))
+            _restore(lambda: trainer.callbacks.load_state_dict(state.get("callbacks", {})),
+                     out_dir, state)
+            _warn_other_version(state, out_dir)
+        writing = True
         if out_dir is not None:
             if restart:
                 _clear_partial(out_dir)
@@ -252,13 +300,74 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
             plots.plot_learning_curve(out_dir / "metrics.csv", out_dir / "learning_curve.png",
                                       title=f"{cfg.algo} on {cfg.env_id}, seed {cfg.seed}")
         trainer.callbacks.on_run_end(trainer)
+    except (OSError, CheckpointError) as exc:
+        if not writing:
+            raise
+        raise RunError(_write_failure(exc, out_dir)) from None
     finally:
         stop.restore()
         try:
             trainer.callbacks.close()
         finally:
             trainer.close()
+            if lock is not None:
+                lock.release()
     return RunResult(trainer.config, trainer.metrics, out_dir, trainer.wall_s, trainer.env_steps)
+
+
+def _lock_run_dir(lock: RunLock, out_dir: Path, *, resume: bool, seen: dict[str, Any] | None,
+                  progress: ProgressMode) -> None:
+    """Take the run directory's lock, then check again what was checked before it was held:
+    another process may have written the directory in between."""
+    lock.acquire()
+    if not resume and not _is_empty_dir(out_dir):
+        raise RunError(f"--run-dir {out_dir} already exists (another process started it "
+                       f"meanwhile); continue it with --resume {out_dir} or choose a new "
+                       "directory")
+    if resume and _manifest(out_dir) != seen:
+        raise RunError(f"--resume {out_dir}: another process wrote a checkpoint while this "
+                       f"one started; run --resume {out_dir} again")
+    note = lock.stale_message()
+    if note is not None and progress != "none":
+        print(note, file=sys.stderr)
+
+
+def _restore(load: Any, out_dir: Path | None, state: dict[str, Any]) -> None:
+    """Run ``load()``; a checkpoint whose content does not fit this ovde is one line."""
+    try:
+        load()
+    except (KeyError, ValueError, TypeError, RuntimeError, IndexError) as exc:
+        from ovde.checkpoint import latest_checkpoint
+
+        found = latest_checkpoint(out_dir / "checkpoints") if out_dir is not None else None
+        name = found[0] if found is not None else "the checkpoint"
+        text = " ".join(str(exc).split())[:200]
+        raise CheckpointError(f"{name}: cannot be restored by ovde {_ovde_version()} "
+                              f"(written by ovde {_written_by(state)}): "
+                              f"{type(exc).__name__}: {text}") from None
+
+
+def _write_failure(exc: BaseException, out_dir: Path | None) -> str:
+    """One line for a write that failed mid-run (disk full, read-only, permissions)."""
+    if isinstance(exc, OSError):
+        what = f"{exc.filename or out_dir}: could not be written ({exc.strerror or exc})"
+        found = _manifest(out_dir) if out_dir is not None else None
+        kept = (f"; the last good checkpoint {out_dir / 'checkpoints' / found['file']} is kept"
+                if found is not None else "; there is no checkpoint yet")
+    else:
+        what, kept = str(exc), ""
+    hint = (f"; once fixed, continue with: ovde train --resume {out_dir}"
+            if out_dir is not None else "")
+    return f"{what}{kept}{hint}"
+
+
+def _warn_other_version(state: dict[str, Any], out_dir: Path | None) -> None:
+    """One stderr line when a checkpoint of another ovde version is resumed (same format;
+    checkpoints from before versions were recorded say nothing)."""
+    if _written_by(state) not in (_ovde_version(), "unknown"):
+        print(f"[ovde] warning: {out_dir} was checkpointed by ovde {_written_by(state)} and is "
+              f"resumed by ovde {_ovde_version()}: the continuation may differ from an "
+              "uninterrupted run", file=sys.stderr)
 
 
 # -- summary -----------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import random
+import re
 import time
 import warnings
 from collections.abc import Callable, Iterable
@@ -48,16 +49,19 @@ STREAMS: tuple[str, ...] = ("net", "act", "replay", "explore", "warmup")
 
 
 def make_env(config: Config, render_mode: str | None = None) -> gym.Env:
-    """``gymnasium.make(env_id, **env_kwargs)`` with a clear error for a bad id or space."""
+    """``gymnasium.make(env_id, **env_kwargs)``; whatever goes wrong inside Gymnasium, MuJoCo
+    or the env's constructor (a bad id, an ``env_kwargs`` key the env does not take, a value
+    it refuses, a missing model file) is one ConfigError naming ``env_id`` and
+    ``env_kwargs``, as is a space the learners cannot use."""
     import ovde.envs  # noqa: F401  (registers the ovde/ ids)
 
     try:
         env = gym.make(config.env_id, render_mode=render_mode, **config.env_kwargs)
     except gym.error.Error as exc:
-        raise ConfigError(f"env_id={config.env_id!r}: {exc}") from None
-    except (TypeError, ValueError) as exc:  # e.g. an env_kwargs key the env does not take
+        raise ConfigError(f"env_id={config.env_id!r}: {_one_line(exc)}") from None
+    except Exception as exc:  # noqa: BLE001 - any failure inside the env's constructor
         raise ConfigError(f"env_id={config.env_id!r} with env_kwargs={config.env_kwargs!r}: "
-                          f"{exc}") from None
+                          f"{_one_line(exc)}") from None
     if not isinstance(env.action_space, gym.spaces.Box):
         raise ConfigError(f"env_id={config.env_id!r}: needs a Box action space; got "
                           f"{env.action_space}")
@@ -66,6 +70,18 @@ def make_env(config: Config, render_mode: str | None = None) -> gym.Env:
         raise ConfigError(f"env_id={config.env_id!r}: needs a flat Box observation space; got "
                           f"{env.observation_space}")
     return env
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception as one short line: Gymnasium's "... was raised from the environment
+    creator for ID with kwargs (...)" wrappers removed, whitespace collapsed, at most 300
+    characters; the type named when the text alone would not say what failed."""
+    text = re.sub(r" was raised from the environment creator for \S+ with kwargs \(.*?\)"
+                  r"(?= was raised|$)", "", str(exc))
+    text = " ".join(text.split())[:300]
+    if isinstance(exc, (ValueError, TypeError, ConfigError)) and text:
+        return text
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def component_settings(config: Config, config_key: str | None, config_cls: type | None,
@@ -135,11 +151,17 @@ class Trainer:
     """
 
     def __init__(self, config: Config, callbacks: Iterable[Callback] = ()) -> None:
-        config = config.resolved()
+        config = config.resolved()  # validated before anything is built
         self.config = config
         self.device = torch.device(config.device)
-        if self.device.type == "cuda" and not torch.cuda.is_available():
-            raise ConfigError("device='cuda': no CUDA device is available; use --device cpu")
+        if self.device.type == "cuda":
+            if not torch.cuda.is_available():
+                raise ConfigError(f"device={config.device!r}: no CUDA device is available; "
+                                  "use --device cpu")
+            count = torch.cuda.device_count()
+            if self.device.index is not None and self.device.index >= count:
+                raise ConfigError(f"device={config.device!r}: this machine has {count} CUDA "
+                                  f"device(s), cuda:0 to cuda:{count - 1}")
         if config.torch_threads:
             torch.set_num_threads(config.torch_threads)
         if config.deterministic:
@@ -170,16 +192,27 @@ class Trainer:
         def ctx(gen: torch.Generator) -> BuildContext:
             return BuildContext(config, self.obs_dim, self.act_dim, config.device, gen)
 
-        self.learner = build_component("learner", spec.learner, config, ctx(self.net_gen))
-        self.explorer = build_component("explorer", spec.explorer, config,
-                                        ctx(self.explore_gen))
-        self.buffer = ReplayBuffer(min(config.buffer_size, config.total_steps), self.obs_dim,
-                                   self.act_dim, self.device)
+        try:
+            self.learner = build_component("learner", spec.learner, config, ctx(self.net_gen))
+            self.explorer = build_component("explorer", spec.explorer, config,
+                                            ctx(self.explore_gen))
+            self.buffer = ReplayBuffer(min(config.buffer_size, config.total_steps),
+                                       self.obs_dim, self.act_dim, self.device)
+        except (RuntimeError, MemoryError) as exc:  # torch: out of memory, a device failure
+            raise ConfigError(
+                f"building {config.algo}'s networks and replay on device={config.device!r} "
+                f"failed (hidden_sizes={list(config.hidden_sizes)}, n_critics="
+                f"{config.n_critics}, n_quantiles={config.n_quantiles}, buffer_size="
+                f"{config.buffer_size}): {_one_line(exc)}") from None
 
         self.env_steps = 0
         self.epoch = 0
-        self.obs, _ = self.env.reset(seed=config.seed)
-        self.eval_env.reset(seed=config.seed + EVAL_SEED_OFFSET)
+        try:
+            self.obs, _ = self.env.reset(seed=config.seed)
+            self.eval_env.reset(seed=config.seed + EVAL_SEED_OFFSET)
+        except Exception as exc:  # noqa: BLE001 - e.g. a start region the env refuses
+            raise ConfigError(f"env_id={config.env_id!r} with env_kwargs={config.env_kwargs!r}:"
+                              f" the first reset failed: {_one_line(exc)}") from None
         self.episode_return = 0.0
         self.metrics: list[dict[str, float]] = []
         self.wall_s = 0.0
@@ -366,7 +399,10 @@ class Trainer:
         state), both envs' RNGs and internal state, the episode and epoch in progress,
         counters, the metrics so far and the callbacks' state. Tensors stay tensors; the rest
         travels as JSON text, so a checkpoint loads with ``torch.load(weights_only=True)``."""
+        from ovde import __version__
+
         meta = {
+            "ovde_version": __version__,
             "env_steps": self.env_steps, "epoch": self.epoch,
             "episode_return": self.episode_return, "wall_s": self.wall_s,
             "metrics": self.metrics, "train_returns": self.epoch_train_returns,
