@@ -148,7 +148,8 @@ def test_unknown_names_are_one_line_errors_listing_the_known_ones(capsys):
         with pytest.raises(ConfigError, match=r"unknown explorer 'no_such_explorer'; choose "
                                               r"one of oac, ovd, rnd, sampling"):
             ovde.train(Config(algo="test_bad_explorer", **TINY))
-        assert main(["train", "--algo", "test_bad_explorer", "--total-steps", "10"]) == 2
+        assert main(["train", "--algo", "test_bad_explorer", "--total-steps", "10",
+                     "--set", "learning_starts=5", "--set", "batch_size=8"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "unknown explorer 'no_such_explorer'" in err[0]
     finally:

@@ -10,6 +10,8 @@ from ovde.trainer import STREAMS, Trainer, stream_seeds
 
 SMALL = dict(total_steps=400, steps_per_epoch=200, batch_size=16, hidden_sizes=(16, 16),
              n_quantiles=4, eval_episodes=0, buffer_size=400)
+BUILT = dict(SMALL, learning_starts=200)
+"""For tests that only build a Trainer: updates can happen within total_steps (validate)."""
 
 
 def test_warmup_is_uniform_random_and_does_not_update():
@@ -30,7 +32,9 @@ def test_warmup_is_uniform_random_and_does_not_update():
 
 def test_time_limit_truncation_is_not_stored_as_terminal():
     # Pendulum never terminates; it truncates every 200 steps. The bootstrap mask must stay 0.
-    cfg = Config(algo="sac", env_id="Pendulum-v1", seed=0, learning_starts=400, **SMALL)
+    # All 400 steps are warm-up: updates_per_step=0 says so (a run without updates).
+    cfg = Config(algo="sac", env_id="Pendulum-v1", seed=0, learning_starts=400,
+                 updates_per_step=0, **SMALL)
     trainer = Trainer(cfg)
     trainer.run_epoch()
     trainer.run_epoch()
@@ -40,14 +44,14 @@ def test_time_limit_truncation_is_not_stored_as_terminal():
 
 def test_algorithm_defines_its_ovd_form():
     # ovde_q forces z_pi="quantile" whatever the config says; ovde_g_mean is OVDE(M).
-    t = Trainer(Config(algo="ovde_q", env_id="ovde/GridChaos-v0", **SMALL))
+    t = Trainer(Config(algo="ovde_q", env_id="ovde/GridChaos-v0", **BUILT))
     assert t.config.ovd.z_pi == "quantile" and t.config.ovd.pessimistic
-    t = Trainer(Config(algo="ovde_g_mean", env_id="ovde/GridChaos-v0", **SMALL))
+    t = Trainer(Config(algo="ovde_g_mean", env_id="ovde/GridChaos-v0", **BUILT))
     assert t.config.ovd.z_pi == "gaussian" and not t.config.ovd.pessimistic
 
 
 def test_target_entropy_defaults_to_minus_action_dims():
-    t = Trainer(Config(algo="dsac", env_id="ovde/GridChaos-v0", **SMALL))
+    t = Trainer(Config(algo="dsac", env_id="ovde/GridChaos-v0", **BUILT))
     assert t.learner.target_entropy == -2.0
     assert t.learner.entropy_coef.item() == 1.0  # init_entropy_coef
 
@@ -59,7 +63,7 @@ def test_reaching_the_goal_is_stored_as_terminal():
     kwargs = {"noise": "E", "start_low": [0.5, 0.75], "start_high": [0.5, 0.75],
               "max_move": 0.1, "max_steps": 5}
     cfg = Config(algo="dsac", env_id="ovde/GridChaos-v0", env_kwargs=kwargs, seed=0,
-                 learning_starts=400, **SMALL)
+                 learning_starts=400, updates_per_step=0, **SMALL)
     trainer = Trainer(cfg)
     trainer.run_epoch()
     trainer.run_epoch()
@@ -142,7 +146,7 @@ def test_init_schemes_bounds():
 def test_no_two_random_streams_of_runs_s_and_s_plus_1_are_the_same():
     draws = {}
     for seed in (0, 1, 7, 8):
-        t = Trainer(Config(algo="dsac", env_id="ovde/GridChaos-v0", seed=seed, **SMALL))
+        t = Trainer(Config(algo="dsac", env_id="ovde/GridChaos-v0", seed=seed, **BUILT))
         for name, g in (("net", t.net_gen), ("act", t.act_gen), ("replay", t.replay_gen),
                         ("explore", t.explore_gen)):
             draws[(seed, name)] = tuple(torch.rand(4, generator=g).tolist())
