@@ -135,7 +135,8 @@ class Config:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments for ``gymnasium.make`` (e.g. {"noise": "A"} for GridChaos)."""
     seed: int = 0
-    """Seeds torch, the replay sampler, the action noise and the training and evaluation envs."""
+    """Seeds torch, the replay sampler, the action noise and the training and evaluation envs;
+    an int in [0, 2**32) (``SEED_LIMIT``)."""
     total_steps: int = 100_000
     """Environment steps of training."""
     steps_per_epoch: int = 1000
@@ -192,7 +193,7 @@ class Config:
     eval_episodes: int = 5
     """Deterministic (tanh(mu_T)) evaluation episodes per epoch on a separately seeded env."""
     device: str = "cpu"
-    """"cpu" or "cuda"."""
+    """"cpu", "cuda" or "cuda:<index>"."""
     torch_threads: int = 0
     """torch.set_num_threads; 0 leaves torch's default."""
     deterministic: bool = False
@@ -322,16 +323,17 @@ class Config:
         Unknown keys and values of the wrong type raise ConfigError naming the key. Below a
         mapping field (``env_kwargs``, ``extensions``) any key is accepted.
         """
+        pairs: list[tuple[str, Any]] = []  # in order, a repeated key included
         if isinstance(overrides, list):
-            parsed: dict[str, Any] = {}
             for item in overrides:
                 if "=" not in item:
                     raise ConfigError(f"--set {item!r}: expected key=value")
                 key, raw = item.split("=", 1)
-                parsed[key.strip()] = _parse_scalar(raw)
-            overrides = parsed
+                pairs.append((key.strip(), _parse_scalar(raw)))
+        else:
+            pairs = list(overrides.items())
         data = self.to_dict()
-        for key, value in overrides.items():
+        for key, value in pairs:
             parts = key.split(".")
             node: Any = data
             cls: Any = Config
@@ -352,7 +354,12 @@ class Config:
                                       "see docs/config.md")
                 if last:
                     node[p] = value
-                elif dataclasses.is_dataclass(hints[p]):
+                    continue
+                if not isinstance(node[p], dict) and (dataclasses.is_dataclass(hints[p]) or
+                                                      typing.get_origin(hints[p]) is dict):
+                    raise ConfigError(f"{key}={value!r}: {'.'.join(parts[:i + 1])!r} was set to "
+                                      f"{node[p]!r} before, not a mapping")
+                if dataclasses.is_dataclass(hints[p]):
                     node, cls = node[p], hints[p]
                 elif typing.get_origin(hints[p]) is dict:
                     node, cls = node[p], None
