@@ -784,3 +784,44 @@ def test_resume_with_another_config_is_refused(tmp_path, reference):
     with pytest.raises(RunError, match="the given config differs from the run's"):
         ovde.train(other, run_dir, resume=True)
     assert _snapshot(run_dir) == before
+
+
+def test_set_applies_repeated_keys_in_order():
+    # Each --set over the one before, a repeated key included: {} then noise=B.
+    cfg = Config().with_overrides(["env_kwargs.noise=A", "env_kwargs={}", "env_kwargs.noise=B"])
+    assert cfg.env_kwargs == {"noise": "B"}
+    with pytest.raises(ConfigError, match="'env_kwargs' was set to None before, not a mapping"):
+        Config().with_overrides(["env_kwargs=null", "env_kwargs.noise=A"])
+    with pytest.raises(ConfigError, match="'ovd' was set to 3 before, not a mapping"):
+        Config().with_overrides(["ovd=3", "ovd.beta=1"])
+
+
+def test_run_killed_before_its_first_checkpoint(tmp_path, capsys, reference):
+    """A directory with config.yaml and a partial metrics.csv but no checkpoint (killed
+    early): --run-dir refuses and points to --resume; --resume starts it again from step 0
+    with its config.yaml and ends with the uninterrupted run's metrics."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    shutil.copy(reference / "config.yaml", run_dir / "config.yaml")
+    rows = (reference / "metrics.csv").read_text().splitlines()
+    (run_dir / "metrics.csv").write_text("\n".join(rows[:2]) + "\n")
+    before = _snapshot(run_dir)
+    assert main(["train", "--run-dir", str(run_dir), *RUN]) == 2
+    _one_error_line(capsys.readouterr().err, "stopped before its first checkpoint",
+                    f"--resume {run_dir}")
+    assert _snapshot(run_dir) == before
+    _resume_matches(run_dir, reference, capsys)
+
+
+def test_the_table_in_docs_runs_md_names_real_tests():
+    """docs/runs.md, "Hostile conditions": >= 30 cases, each pinned by a test that exists."""
+    text = (Path(__file__).parents[1] / "docs" / "runs.md").read_text()
+    table = text[text.index("| # | condition |"):]
+    rows = [r for r in table.splitlines() if re.match(r"\| \d+ \|", r)]
+    assert len(rows) >= 30
+    for row in rows:
+        refs = re.findall(r"`(tests/\w+\.py)::(\w+)(?:\[[^\]]*\])?`", row)
+        assert refs, row
+        for path, name in refs:
+            source = (Path(__file__).parents[1] / path).read_text()
+            assert re.search(rf"^def {name}\(", source, re.M), (path, name)
