@@ -11,13 +11,13 @@ is never judged by the file's content alone, so a reused pid or a run directory 
 another machine cannot block a run. ``release()`` removes the file (and the directory, if
 ``acquire`` created it and nothing else was written).
 
-Limits: ``flock`` is POSIX (Linux, macOS); on a network filesystem it is only as reliable as
-the filesystem's lock support (NFSv4 supports it; some older mounts lock per machine only).
+Limits: ``flock`` is POSIX (Linux, macOS; elsewhere no lock is taken); on a network
+filesystem it is only as reliable as the filesystem's lock support (NFSv4 supports it; some
+older mounts lock per machine only).
 """
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 import socket
@@ -26,6 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from ovde.errors import RunError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX (Windows): no lock is taken
+    fcntl = None  # type: ignore[assignment]
 
 LOCK_NAME = ".lock"
 """The lock file inside a run directory; ``ovde.runs`` ignores it when it asks whether a
@@ -58,10 +63,25 @@ def _describe(info: dict[str, Any]) -> str:
     return f"pid {info.get('pid', '?')} on host {info.get('host', '?')}{when}"
 
 
+def _try_lock(fd: int, tries: int = 5, wait_s: float = 0.02) -> bool:
+    """An exclusive lock on ``fd``, retried briefly: another process's ``holder()`` peek holds
+    a shared lock for a moment."""
+    for i in range(tries):
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return True
+        except BlockingIOError:
+            if i + 1 < tries:
+                time.sleep(wait_s)
+    return False
+
+
 def holder(run_dir: Path) -> dict[str, Any] | None:
     """The record of the process that holds ``run_dir``'s lock now, or None (no lock file, or
     a stale one). Creates nothing."""
     path = Path(run_dir) / LOCK_NAME
+    if fcntl is None:  # pragma: no cover
+        return None
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -95,20 +115,18 @@ class RunLock:
 
     def acquire(self) -> RunLock:
         """Take the lock or raise RunError naming its holder. Returns self."""
-        if self.fd is not None:
+        if self.fd is not None or fcntl is None:
             return self
         if not self.run_dir.exists():
             self.run_dir.mkdir(parents=True)
             self.created_dir = True
         while True:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
+            if not _try_lock(fd):
                 info = _read(fd)
                 os.close(fd)
                 self._undo_dir()
-                raise in_use_error(self.run_dir, info) from None
+                raise in_use_error(self.run_dir, info)
             # The previous holder may have removed the file between our open and flock: then
             # we hold a lock on a file that no longer has this name; try again.
             try:
