@@ -450,7 +450,7 @@ def _coerce(name: str, typ: Any, value: Any) -> Any:
             return int(value)
         if isinstance(value, numbers.Real) and math.isfinite(value) \
                 and float(value).is_integer():
-            return int(value)
+            return int(float(value))
         raise bad
     if typ is float:
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -506,11 +506,11 @@ def _coerce_section(name: str, cls: type, value: Any) -> Any:
     changed = {}
     for f, typ in _hints(cls).items():
         v = getattr(value, f)
-        new = (_coerce_section(f"{name}.{f}", typ, v) if dataclasses.is_dataclass(typ)
-               else _coerce(f"{name}.{f}", typ, v))
+        new = (_coerce_section(f"{name}.{f}", typ, v) if isinstance(typ, type)
+               and dataclasses.is_dataclass(typ) else _coerce(f"{name}.{f}", typ, v))
         if new is not v:
             changed[f] = new
-    return dataclasses.replace(value, **changed) if changed else value
+    return dataclasses.replace(value, **changed) if changed else value  # type: ignore[type-var]
 
 
 def _from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:

@@ -262,7 +262,7 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
     writing = False  # from the first write on, a failed write is one line with the remedy
     try:
         if lock is not None:
-            _lock_run_dir(lock, out_dir, resume=resume, seen=seen, progress=progress)
+            _lock_run_dir(lock, lock.run_dir, resume=resume, seen=seen, progress=progress)
         if state is not None:  # before the callbacks: they take their own state
             _restore(lambda: trainer.load_state_dict(state), out_dir, state)
         ckpt = run_callbacks(trainer, out_dir, tensorboard=tensorboard, progress=progress,
@@ -352,8 +352,8 @@ def _write_failure(exc: BaseException, out_dir: Path | None) -> str:
     if isinstance(exc, OSError):
         what = f"{exc.filename or out_dir}: could not be written ({exc.strerror or exc})"
         found = _manifest(out_dir) if out_dir is not None else None
-        kept = (f"; the last good checkpoint {out_dir / 'checkpoints' / found['file']} is kept"
-                if found is not None else "; there is no checkpoint yet")
+        kept = (f"; the last good checkpoint {Path(out_dir or '.') / 'checkpoints' / found['file']}"
+                " is kept" if found is not None else "; there is no checkpoint yet")
     else:
         what, kept = str(exc), ""
     hint = (f"; once fixed, continue with: ovde train --resume {out_dir}"
