@@ -65,7 +65,8 @@ def test_unknown_env_is_a_config_error():
 def test_cli_train_writes_metrics(tmp_path, capsys):
     run_dir = tmp_path / "run"
     rc = main(["train", "--algo", "dsac", "--env", "Pendulum-v1", "--seed", "1",
-               "--total-steps", "300", "--run-dir", str(run_dir)])
+               "--total-steps", "300", "--set", "learning_starts=100", "--run-dir",
+               str(run_dir)])
     assert rc == 0
     with (run_dir / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
