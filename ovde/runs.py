@@ -191,12 +191,12 @@ def run_callbacks(trainer: Trainer, run_dir: Path | None, *, tensorboard: bool,
         cbs.append(TensorBoard(run_dir / "tb"))
     cbs.append(ProgressReport(progress))
     if position_spec(trainer.env) is not None:
-        cbs.append(StateVisits(trainer.env))
+        cbs.append(StateVisits(trainer.env, window=trainer.config.visit_window))
     cbs += list(user)
     if run_dir is not None:
         cfg = trainer.config
         ckpt = Checkpointer(run_dir / "checkpoints", cfg.checkpoint_every,
-                            cfg.checkpoint_every_s)
+                            cfg.checkpoint_every_s, cfg.keep_checkpoints)
         cbs.append(ckpt)
     for c in cbs:
         trainer.callbacks.append(c)

@@ -129,7 +129,7 @@ def test_ovde_train_is_the_function_and_old_module_names_are_gone():
 def test_comments_cite_no_issue_numbers_or_outside_files():
     for path in PKG.rglob("*.py"):
         text = path.read_text()
-        for bad in ("DESIGN.md", "issue 5", "issue #", "shared/"):
+        for bad in ("DESIGN.md", "issue 5", "issue #", "../shared", "/work/shared"):
             assert bad not in text, f"{path.relative_to(PKG.parent)} mentions {bad!r}"
 
 

@@ -518,8 +518,8 @@ def _after_checkpoint(monkeypatch, steps: int, action) -> None:
 
     real = ck.save_checkpoint
 
-    def save(folder, state, env_steps):
-        path = real(folder, state, env_steps)
+    def save(folder, state, env_steps, **kwargs):
+        path = real(folder, state, env_steps, **kwargs)
         if env_steps == steps:
             action()
         return path

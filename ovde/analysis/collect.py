@@ -335,13 +335,20 @@ def describe(runs: Sequence[Run], skipped: Sequence[Path] = ()) -> Study:
     (the rule is in the module docstring)."""
     from ovde.registry import ALGORITHMS
 
-    defined = {k for spec in ALGORITHMS.values() for k, _ in spec.overrides}
+    def defines(algo: str, key: str) -> bool:
+        """The algorithm itself fixes ``key`` (ovde_q's ovd.z_pi, ovde_g_full's
+        ovd.ovd_gradient): its value there says nothing beyond the algorithm's name."""
+        spec = ALGORITHMS.get(algo)
+        return spec is not None and key in dict(spec.overrides)
+
     keys = sorted(set().union(*(r.config.keys() for r in runs)))
     setting, variant = [], []
     for k in keys:
-        if k in IGNORED_KEYS or k in defined:
+        if k in IGNORED_KEYS:
             continue
-        values = [r.config.get(k) for r in runs]
+        values = [r.config.get(k) for r in runs if not defines(r.algo, k)]
+        if not values:
+            continue
         always = k == "env_id" or k.startswith("env_kwargs.")
         if not always and len({_hashable(v) for v in values}) < 2:
             continue

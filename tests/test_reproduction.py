@@ -1,0 +1,39 @@
+"""docs/reproduction.md's tables are what ``ovde table`` makes of the committed run files."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from ovde.cli import main
+
+STUDIES = Path(__file__).resolve().parent.parent / "studies"
+COMMITTED = sorted(p.parent for p in STUDIES.glob("*/tables/results.csv"))
+
+
+@pytest.mark.parametrize("study", COMMITTED, ids=[p.name for p in COMMITTED])
+def test_committed_tables_equal_ovde_table_on_the_committed_runs(study, tmp_path, capsys):
+    pytest.importorskip("rliable")
+    # The finished runs only (summary.json), as committed; a study still running locally has
+    # unfinished run directories beside them.
+    runs = tmp_path / "study" / "runs"
+    runs.mkdir(parents=True)
+    for summary in sorted(study.glob("runs/*/summary.json")):
+        src = summary.parent
+        dst = runs / src.name
+        dst.mkdir()
+        for name in ("config.yaml", "metrics.csv", "summary.json"):
+            shutil.copy(src / name, dst / name)
+    assert main(["table", str(tmp_path / "study"), "--out", str(tmp_path / "tables")]) == 0
+    capsys.readouterr()
+    committed = sorted(p.name for p in (study / "tables").iterdir())
+    assert committed == sorted(p.name for p in (tmp_path / "tables").iterdir())
+    for name in committed:
+        assert (tmp_path / "tables" / name).read_text() == \
+            (study / "tables" / name).read_text(), name
+
+
+def test_there_is_a_committed_study():
+    assert COMMITTED, "no study under studies/ has committed tables"
