@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Tables, figures and diagnostics of a study from its finished runs (summary.json present):
+#   bash studies/report.sh studies/gridchaos_S
+# Copies the finished runs' files to a temporary folder (a study still running also has
+# unfinished run directories), then runs ovde table, ovde plot and studies/summarize.py.
+set -euo pipefail
+study="${1:?usage: studies/report.sh STUDY_DIR}"
+py="${PYTHON:-.venv/bin/python}"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+mkdir -p "$tmp/study/runs"
+for s in "$study"/runs/*/summary.json; do
+  [ -f "$s" ] || continue
+  d="$(dirname "$s")"; n="$(basename "$d")"
+  mkdir -p "$tmp/study/runs/$n"
+  cp "$d/config.yaml" "$d/metrics.csv" "$d/summary.json" "$tmp/study/runs/$n/"
+  [ -f "$d/state_visits.npy" ] && cp "$d/state_visits.npy" "$tmp/study/runs/$n/"
+done
+rm -rf "$study/tables"
+"$py" -m ovde.cli table "$tmp/study" --out "$study/tables"
+"$py" -m ovde.cli plot "$tmp/study" --kind curves --smooth 10 --out "$study/figures"
+"$py" -m ovde.cli plot "$tmp/study" --kind visits --out "$study/figures"
+"$py" studies/summarize.py "$tmp/study" && cp "$tmp/study/diagnostics.md" "$tmp/study/diagnostics.csv" "$study/"

@@ -1,0 +1,96 @@
+"""The explorer diagnostics and the exploration of a study's finished runs, per algorithm.
+
+    .venv/bin/python studies/summarize.py studies/gridchaos_S
+
+Reads every finished run directory below the study (config.yaml, metrics.csv, summary.json,
+state_visits.npy) and writes STUDY/diagnostics.md and STUDY/diagnostics.csv: per run, the means
+over the epochs after the warm-up (``learning_starts``) of the logged explorer diagnostics
+(sigma_epistemic, sigma_aleatoric, phi, m, frac_m_negative, shift_norm; docs/runs.md), the
+first epoch a training episode reached the goal, and where the training steps went: the
+fraction of state visits right of the map's centre (x >= 0) and in the first quadrant (the
+goal's). Then the mean of each over the seeds of an algorithm. Pure function of the files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm")
+
+
+def run_row(run: Path) -> dict[str, object]:
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    summary = json.loads((run / "summary.json").read_text())
+    with (run / "metrics.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    warm_epochs = math.ceil(cfg["learning_starts"] / cfg["steps_per_epoch"])
+    out: dict[str, object] = {"algo": cfg["algo"], "seed": cfg["seed"], "epochs": len(rows),
+                              "frg_train_epoch": summary.get("frg_train_epoch")}
+    for k in DIAG:
+        vals = [float(r[k]) for r in rows[warm_epochs:] if k in r]
+        vals = [v for v in vals if math.isfinite(v)]
+        out[k] = float(np.mean(vals)) if vals else math.nan
+    counts = np.load(run / "state_visits.npy", allow_pickle=False).astype(np.float64)
+    half = counts.shape[0] // 2  # counts[ix, iy] over [-1, 1]^2: ix >= half is x >= 0
+    total = counts.sum()
+    out["visits_x_pos"] = float(counts[half:, :].sum() / total)
+    out["visits_quadrant_1"] = float(counts[half:, half:].sum() / total)
+    return out
+
+
+def fmt(v: object) -> str:
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else f"{v:.4g}"
+    return "-" if v is None else str(v)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("study", type=Path)
+    args = p.parse_args(argv)
+    runs = sorted(d for d in args.study.rglob("summary.json"))
+    if not runs:
+        print(f"{args.study}: no finished runs", file=sys.stderr)
+        return 2
+    rows = [run_row(r.parent) for r in runs]
+    cols = ["algo", "seed", "epochs", "frg_train_epoch", *DIAG, "visits_x_pos",
+            "visits_quadrant_1"]
+    with (args.study / "diagnostics.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r[k] for k in cols})
+    algos = sorted({str(r["algo"]) for r in rows})
+    num = [*DIAG, "visits_x_pos", "visits_quadrant_1"]
+    lines = ["Per algorithm: the mean over its finished seeds of each run's mean after the "
+             "warm-up (explorer diagnostics; nan where the explorer logs none) and of the "
+             "fraction of its training steps' states with x >= 0 and in the first quadrant. "
+             "Made by `studies/summarize.py` from the run files.", "",
+             "| algorithm | seeds | " + " | ".join(num) + " |",
+             "|---|---:|" + "---:|" * len(num)]
+    for a in algos:
+        rs = [r for r in rows if r["algo"] == a]
+        means = []
+        for k in num:
+            vals = [float(r[k]) for r in rs if not math.isnan(float(r[k]))]  # type: ignore[arg-type]
+            means.append(fmt(float(np.mean(vals))) if vals else "nan")
+        lines.append(f"| {a} | {len(rs)} | " + " | ".join(means) + " |")
+    lines += ["", "Per run:", "", "| " + " | ".join(cols) + " |",
+              "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join(fmt(r[k]) for k in cols) + " |")
+    (args.study / "diagnostics.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines[:4 + len(algos)]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
