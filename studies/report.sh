@@ -16,6 +16,7 @@ for s in "$study"/runs/*/summary.json; do
   cp "$d/config.yaml" "$d/metrics.csv" "$d/summary.json" "$tmp/study/runs/$n/"
   [ -f "$d/state_visits.npy" ] && cp "$d/state_visits.npy" "$tmp/study/runs/$n/"
 done
+ls "$tmp/study/runs" > "$study/finished_runs.txt"  # the runs these tables are of
 rm -rf "$study/tables"
 "$py" -m ovde.cli table "$tmp/study" --out "$study/tables"
 "$py" -m ovde.cli plot "$tmp/study" --kind curves --smooth 10 --out "$study/figures"

@@ -10,7 +10,7 @@ import pytest
 from ovde.cli import main
 
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
-COMMITTED = sorted(p.parent for p in STUDIES.glob("*/tables/results.csv"))
+COMMITTED = sorted(p.parent.parent for p in STUDIES.glob("*/tables/results.csv"))
 
 
 @pytest.mark.parametrize("study", COMMITTED, ids=[p.name for p in COMMITTED])
