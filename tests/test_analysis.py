@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from helpers import one_error_line
 
 from ovde import ALGORITHMS, Config
 from ovde.analysis import collect, figures, tables
@@ -77,13 +78,8 @@ def sweep(tmp_path) -> Path:
 
 def _one_error_line(capsys, *needles: str) -> str:
     cap = capsys.readouterr()
-    assert cap.err.startswith("ovde: error:"), cap.err
-    assert cap.err.count("\n") == 1, cap.err
-    assert "Traceback" not in cap.err
     assert cap.out == ""
-    for n in needles:
-        assert n in cap.err, (n, cap.err)
-    return cap.err
+    return one_error_line(cap.err, *needles)
 
 
 # -- the results table ------------------------------------------------------------------

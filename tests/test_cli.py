@@ -3,6 +3,7 @@ nothing written or overwritten; ``--help`` explains every flag with its default.
 
 import pytest
 import torch
+from helpers import one_error_line
 
 from ovde.cli import main
 
@@ -11,13 +12,7 @@ SMALL = ["--quiet", "--set", "torch_threads=1", "--set", "hidden_sizes=[32,32]",
 
 
 def _one_error_line(capsys, *needles: str) -> str:
-    err = capsys.readouterr().err
-    assert err.startswith("ovde: error:"), err
-    assert err.count("\n") == 1, err
-    assert "Traceback" not in err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
+    return one_error_line(capsys.readouterr().err, *needles)
 
 
 @pytest.mark.parametrize("args,needles", [

@@ -38,6 +38,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from helpers import one_error_line
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -73,11 +74,7 @@ def _torch_globals():
 
 
 def _one_error_line(err: str, *needles: str) -> str:
-    assert err.startswith("ovde: error:"), err
-    assert err.count("\n") == 1 and "Traceback" not in err, err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
+    return one_error_line(err, *needles)
 
 
 def _rows_without_wall(path: Path) -> list[dict[str, str]]:

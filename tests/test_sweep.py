@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import one_error_line
 
 from ovde import sweep as lib
 from ovde.checkpoint import latest_checkpoint
@@ -56,13 +57,7 @@ def _snapshot(folder: Path) -> dict[str, tuple[bytes, int]]:
 
 
 def _one_error_line(capsys, *needles: str) -> str:
-    err = capsys.readouterr().err
-    assert err.startswith("ovde: error:"), err
-    assert err.count("\n") == 1, err
-    assert "Traceback" not in err
-    for n in needles:
-        assert n in err, (n, err)
-    return err
+    return one_error_line(capsys.readouterr().err, *needles)
 
 
 # -- the spec ------------------------------------------------------------------------------------
@@ -200,8 +195,10 @@ TINY_FLAGS = ["--set", "hidden_sizes=[16,16]", "--set", "learning_starts=50", "-
     (["--algos", "dsac", "--grid", "ovd.explore_step="], ["--grid", "non-empty"]),
     (["--algos", "dsac", "--envs", "ovde/NoSuch-v0"], ["env_id='ovde/NoSuch-v0'"]),
     (["--algos", "dsac", "--seeds", "5-1"], ["seeds='5-1'"]),
-    (["--algos", "dsac", "--budget", "40", "--set", "learning_starts=50"],
-     ["budget=40", "learning_starts"]),
+    # A budget below the warm-up: the config's own check of the two settings together.
+    (["--algos", "dsac", "--budget", "40", "--set", "learning_starts=50", "--set",
+      "batch_size=16"],
+     ["learning_starts=50 with total_steps=40", "no update would ever happen"]),
     ([], ["--algos is required"]),
     (["--suite", "table5", "--spec", "x.yaml"], None),   # argparse: mutually exclusive
 ])

@@ -120,6 +120,19 @@ class BehaviourPolicyMixin:
     critic: Any
     logger: Any
 
+    def __init__(self, policy: Any, env: Any, *args: Any, explorer: str | None = None,
+                 explorer_config: OVDConfig | OACConfig | dict[str, Any] | None = None,
+                 _init_setup_model: bool = True, **kwargs: Any) -> None:
+        """The SB3 base's arguments unchanged, plus ``explorer`` (default: the first of
+        ``explorer_names``) and ``explorer_config``; the model is set up after the explorer
+        is known, so ``_setup_model`` can check both."""
+        super().__init__(policy, env, *args, _init_setup_model=False,  # type: ignore[call-arg]
+                         **kwargs)
+        self._init_explorer(explorer if explorer is not None else self.explorer_names[0],
+                            explorer_config)
+        if _init_setup_model:
+            self._setup_model()  # type: ignore[attr-defined]
+
     def _init_explorer(self, explorer: str,
                        config: OVDConfig | OACConfig | dict[str, Any] | None) -> None:
         if explorer not in self.explorer_names:
@@ -293,15 +306,6 @@ class OVDTQC(BehaviourPolicyMixin, TQC):
 
     explorer_names = ("ovd", "oac")
 
-    def __init__(self, policy: Any, env: Any, *args: Any, explorer: str = "ovd",
-                 explorer_config: OVDConfig | OACConfig | dict[str, Any] | None = None,
-                 _init_setup_model: bool = True, **kwargs: Any) -> None:
-        super().__init__(policy, env, *args, _init_setup_model=False,  # type: ignore[misc]
-                         **kwargs)
-        self._init_explorer(explorer, explorer_config)
-        if _init_setup_model:
-            self._setup_model()
-
     def _critic_fn(self) -> Callable[[Tensor, Tensor], Tensor]:
         return self.critic  # TQC's Critic returns [B, n_critics, n_quantiles]
 
@@ -323,15 +327,6 @@ class OACSAC(BehaviourPolicyMixin, SAC):
     """
 
     explorer_names = ("oac",)
-
-    def __init__(self, policy: Any, env: Any, *args: Any, explorer: str = "oac",
-                 explorer_config: OACConfig | dict[str, Any] | None = None,
-                 _init_setup_model: bool = True, **kwargs: Any) -> None:
-        super().__init__(policy, env, *args, _init_setup_model=False,  # type: ignore[misc]
-                         **kwargs)
-        self._init_explorer(explorer, explorer_config)
-        if _init_setup_model:
-            self._setup_model()
 
     def _critic_fn(self) -> Callable[[Tensor, Tensor], Tensor]:
         critic = self.critic
