@@ -39,16 +39,21 @@ def test_detached_critics_build_no_weight_gradients():
 
 
 def test_actor_outputs_and_log_prob_match_torch_distributions():
-    actor = TanhGaussianActor(3, 2, (8,))
-    mean, std = actor(torch.randn(5, 3))
+    # Seeded (the global RNG made this depend on test order), and the reference computed in
+    # float64: the textbook log(1 - tanh(u)^2) loses digits in float32 once |u| is a few
+    # units, which is why the code uses the stable softplus form.
+    gen = torch.Generator().manual_seed(0)
+    actor = TanhGaussianActor(3, 2, (8,), gen)
+    mean, std = actor(torch.randn(5, 3, generator=gen))
     assert mean.shape == std.shape == (5, 2) and (std > 0).all()
-    noise = torch.randn(5, 2)
+    noise = torch.randn(5, 2, generator=gen) * 3  # some |u| of several units
     action, log_prob = tanh_gaussian_sample(mean, std, noise)
-    base = torch.distributions.Normal(mean, std)
-    u = mean + std * noise
+    m64, s64, n64 = mean.double(), std.double(), noise.double()
+    u = m64 + s64 * n64
+    base = torch.distributions.Normal(m64, s64)
     expected = (base.log_prob(u) - torch.log(1 - torch.tanh(u) ** 2)).sum(-1)
-    assert torch.allclose(action, torch.tanh(u))
-    assert torch.allclose(log_prob, expected, atol=1e-4)
+    assert torch.allclose(action.double(), torch.tanh(u), atol=1e-6)
+    assert torch.allclose(log_prob.double(), expected, atol=1e-4)
     # Standard normal at 0 in 1-d: log N(0) = -0.5 log(2 pi); tanh'(0) = 1.
     _, lp = tanh_gaussian_sample(torch.zeros(1, 1), torch.ones(1, 1), torch.zeros(1, 1))
     assert lp.item() == pytest.approx(-0.5 * math.log(2 * math.pi), abs=1e-6)
