@@ -161,16 +161,6 @@ def _manifest(run_dir: Path) -> dict[str, Any] | None:
     return found[1] if found is not None else None
 
 
-def _callback_state(state: dict[str, Any]) -> dict[str, Any]:
-    """The callbacks' part of a checkpoint; a checkpoint of ovde before callbacks kept its
-    state-visit counts under ``visit_counts``."""
-    if "callbacks" in state:
-        return state["callbacks"]
-    if "visit_counts" in state:
-        return {"StateVisits": {"counts": state["visit_counts"]}}
-    return {}
-
-
 def _clear_partial(run_dir: Path) -> None:
     """Remove what a run stopped before its first checkpoint left (metrics, events)."""
     for name in ("metrics.csv", "summary.json"):
@@ -274,13 +264,10 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
         if lock is not None:
             _lock_run_dir(lock, lock.run_dir, resume=resume, seen=seen, progress=progress)
         trainer = built = Trainer(config)
-        if state is not None:  # before the callbacks: they take their own state
-            _restore(lambda: built.load_state_dict(state), out_dir, state)
         ckpt = run_callbacks(trainer, out_dir, tensorboard=tensorboard, progress=progress,
                              user=user.callbacks)
-        if state is not None:
-            _restore(lambda: built.callbacks.load_state_dict(_callback_state(state)),
-                     out_dir, state)
+        if state is not None:  # the trainer's state and, by name, each callback's
+            _restore(lambda: built.load_state_dict(state), out_dir, state)
             _warn_other_version(state, out_dir)
         writing = True
         if out_dir is not None:

@@ -466,7 +466,7 @@ class Trainer:
         self.epoch_acc = _Accumulator()
         self.epoch_acc.sums = {k: t.to(self.device) for k, t in state["acc_sums"].items()}
         self.epoch_acc.counts = {k: int(n) for k, n in meta["acc_counts"].items()}
-        self.callbacks.load_state_dict(state.get("callbacks", {}))
+        self.callbacks.load_state_dict(_callback_state(state))
         restore_env_state(self.eval_env, meta["eval_env"])
         if restore_env_state(self.env, meta["env"]):
             self.obs = state["obs"].numpy().copy()
@@ -481,6 +481,16 @@ class Trainer:
     def close(self) -> None:
         self.env.close()
         self.eval_env.close()
+
+
+def _callback_state(state: dict[str, Any]) -> dict[str, Any]:
+    """The callbacks' part of a checkpoint; a checkpoint of ovde before callbacks kept its
+    state-visit counts under ``visit_counts``."""
+    if "callbacks" in state:
+        return state["callbacks"]
+    if "visit_counts" in state:
+        return {"StateVisits": {"counts": state["visit_counts"]}}
+    return {}
 
 
 def checkpoint_config(state: dict[str, Any]) -> Config:

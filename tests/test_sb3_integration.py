@@ -303,16 +303,23 @@ def test_sac_refuses_ovd_and_config_dicts_take_ints_for_floats() -> None:
 
 
 # -- the docs ----------------------------------------------------------------------------------
-def test_docs_gridchaos_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    text = (ROOT / "docs" / "sb3.md").read_text()
-    section = text.split("## Example: GridChaos", 1)[1]
+def _doc_example(heading: str, replacements: list[tuple[str, str]]) -> str:
+    """The first code block under ``heading`` in docs/sb3.md, shrunk to a CI-sized run (each
+    replaced text must be there, so the docs cannot drift from what is run)."""
+    section = (ROOT / "docs" / "sb3.md").read_text().split(heading, 1)[1]
     code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
-    for old, new in [("TOTAL_STEPS = 125_000", "TOTAL_STEPS = 300"),  # the CI-sized run
-                     ("learning_starts=1_000", "learning_starts=100"),
-                     ("batch_size=256", "batch_size=32"),
-                     ('"n_critics": 2}', '"n_critics": 2, "net_arch": [32, 32]}')]:
+    for old, new in replacements:
         assert old in code, old
         code = code.replace(old, new)
+    return code
+
+
+def test_docs_gridchaos_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    code = _doc_example("## Example: GridChaos", [
+        ("TOTAL_STEPS = 125_000", "TOTAL_STEPS = 300"),
+        ("learning_starts=1_000", "learning_starts=100"),
+        ("batch_size=256", "batch_size=32"),
+        ('"n_critics": 2}', '"n_critics": 2, "net_arch": [32, 32]}')])
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     exec(compile(code, "docs/sb3.md", "exec"), namespace)
@@ -324,17 +331,13 @@ def test_docs_gridchaos_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyP
 def test_docs_noisy_mujoco_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("mujoco")
     pytest.importorskip("tensorboard")
-    text = (ROOT / "docs" / "sb3.md").read_text()
-    section = text.split("## Example: a noisy MuJoCo task", 1)[1]
-    code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
-    for old, new in [("total_timesteps=125_000", "total_timesteps=150"),  # the CI-sized run
-                     ("eval_freq=1_000", "eval_freq=100"),
-                     ("n_eval_episodes=5", "n_eval_episodes=1"),
-                     ("learning_starts=1_000", "learning_starts=100"),
-                     ('policy_kwargs={"n_quantiles": 20}',
-                      'policy_kwargs={"n_quantiles": 20, "net_arch": [32, 32]}, batch_size=32')]:
-        assert old in code, old
-        code = code.replace(old, new)
+    code = _doc_example("## Example: a noisy MuJoCo task", [
+        ("total_timesteps=125_000", "total_timesteps=150"),
+        ("eval_freq=1_000", "eval_freq=100"),
+        ("n_eval_episodes=5", "n_eval_episodes=1"),
+        ("learning_starts=1_000", "learning_starts=100"),
+        ('policy_kwargs={"n_quantiles": 20}',
+         'policy_kwargs={"n_quantiles": 20, "net_arch": [32, 32]}, batch_size=32')])
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     exec(compile(code, "docs/sb3.md", "exec"), namespace)
