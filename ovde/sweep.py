@@ -28,6 +28,7 @@ import shutil
 import signal
 import socket
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Iterable
@@ -538,12 +539,14 @@ def _finished(run_dir: Path) -> dict[str, Any] | None:
         return None
 
 
-def run_task(task: dict[str, Any]) -> dict[str, Any]:
+def run_task(task: dict[str, Any], handle_signals: bool = False) -> dict[str, Any]:
     """One run, as a worker executes it: finished -> nothing; a checkpoint -> resume it;
     otherwise clear the run directory and start fresh. Never raises for a failed run: the
     result says ``status`` "done" or "failed" with a one-line ``error`` and the traceback.
 
     ``task``: ``run_id``, ``run_dir`` (absolute), ``config`` (``Config.to_dict()``).
+    ``handle_signals``: SIGINT/SIGTERM finish the current step, write a checkpoint and end the
+    run as failed with ``RunInterrupted`` (the local pool's workers; Ray cancels its tasks).
     """
     run_dir = Path(task["run_dir"])
     out: dict[str, Any] = {"run_id": task["run_id"], "host": socket.gethostname(),
@@ -560,7 +563,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
                 shutil.rmtree(run_dir)
             train_run(config, run_dir, resume=found is not None,
                       callbacks=_kill_hook(task["run_id"]), progress="none",
-                      handle_signals=False)
+                      handle_signals=handle_signals)
             summary = _finished(run_dir) or {}
         out.update(status="done", final_eval_return=summary.get("final_eval_return"),
                    wall_s=summary.get("wall_s"), env_steps=summary.get("env_steps"),
@@ -570,6 +573,48 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     out["end"] = _now()
     out["task_s"] = time.perf_counter() - t0
     return out
+
+
+def _local_worker_init() -> None:
+    """A pool worker ignores SIGINT and SIGTERM while it waits for a task; during a task the
+    run's own handlers (``handle_signals``) take them. So Ctrl-C on a terminal (which reaches
+    every process of the group) stops each run at its next step with a checkpoint instead of
+    killing idle workers, and the parent's forwarded SIGTERM does the same."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
+def _run_task_local(task: dict[str, Any]) -> dict[str, Any]:
+    return run_task(task, handle_signals=True)
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """SIGINT (Ctrl-C) or SIGTERM stopped the sweep; ``signum`` says which (the exit status is
+    128 + signum). The runs in flight wrote a checkpoint first."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class _SignalsToInterrupt:
+    """In the sweep's parent (main thread only): SIGTERM and SIGINT raise SweepInterrupted, so
+    ``kill <pid>`` stops a sweep as Ctrl-C does; the previous handlers come back on exit."""
+
+    def __enter__(self) -> _SignalsToInterrupt:
+        self._old: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._raise)
+        return self
+
+    @staticmethod
+    def _raise(signum: int, _frame: Any) -> None:
+        raise SweepInterrupted(signum)
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
 
 # -- running a sweep -----------------------------------------------------------------------------
@@ -806,28 +851,31 @@ def run_sweep(sweep_dir: str | Path, spec: SweepSpec, *, backend: str = "local",
     sweep = _Sweep(path, spec, plans, old, backend, quiet, source)
     tasks = sweep.todo()
     sweep.write()
-    try:
-        if tasks and backend == "local":
-            threads = max(max(1, p.config.torch_threads) for p in plans)
-            n = min(workers or default_workers(threads), len(tasks))
-            sweep.index["workers"] = n
-            _run_local(sweep, tasks, n)
-        elif tasks:
-            _run_ray(ray, sweep, tasks, address, max_retries, gpus_per_run)
-    except KeyboardInterrupt:
-        for r in sweep.index["runs"].values():
-            if r["status"] in ("pending", "running"):
-                r.update(status="failed", error="interrupted (KeyboardInterrupt); rerun the "
-                                                "same command to resume")
-        sweep.close()
-        raise
+    with _SignalsToInterrupt():
+        try:
+            if tasks and backend == "local":
+                threads = max(max(1, p.config.torch_threads) for p in plans)
+                n = min(workers or default_workers(threads), len(tasks))
+                sweep.index["workers"] = n
+                _run_local(sweep, tasks, n)
+            elif tasks:
+                _run_ray(ray, sweep, tasks, address, max_retries, gpus_per_run)
+        except KeyboardInterrupt as exc:
+            name = signal.Signals(getattr(exc, "signum", signal.SIGINT)).name
+            for r in sweep.index["runs"].values():
+                if r["status"] in ("pending", "running"):
+                    r.update(status="failed", error=f"interrupted ({name}); rerun the same "
+                                                    "command to resume")
+            sweep.close()
+            raise
     return sweep.close()
 
 
 def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None:
     ctx = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = {pool.submit(run_task, t): t["run_id"] for t in tasks}
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
+                                initializer=_local_worker_init) as pool:
+        futures = {pool.submit(_run_task_local, t): t["run_id"] for t in tasks}
         pending = set(futures)
         try:
             while pending:
@@ -843,7 +891,17 @@ def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None
                     except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable result
                         sweep.fail(run_id, _one_line(exc))
                 sweep.poll_running(futures[f] for f in pending)
-        except KeyboardInterrupt:  # start nothing more; Ctrl-C also stopped the workers' runs
+        except KeyboardInterrupt:
+            # Start nothing more, and stop the runs in flight: each worker gets one SIGTERM
+            # (a worker that Ctrl-C reached already stops; SIGTERM after SIGINT changes nothing),
+            # finishes its step, writes a checkpoint and returns; then the pool is shut down.
+            # The pool's own processes (``_processes``: no public accessor; the sweep's signal
+            # test fails if it goes), not every child of the caller's process.
+            for pid in list(getattr(pool, "_processes", None) or {}):
+                try:
+                    os.kill(pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
             pool.shutdown(wait=True, cancel_futures=True)
             raise
 

@@ -11,6 +11,8 @@ import importlib
 import json
 import os
 import shutil
+import signal
+import subprocess
 import sys
 import threading
 import time
@@ -180,7 +182,7 @@ def test_the_cli_module_imports_nothing_heavy_at_module_level():
             names |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
             names.add((node.module or "").split(".")[0])
-    assert names == {"__future__", "argparse", "sys", "importlib"}
+    assert names == {"__future__", "argparse", "signal", "sys", "importlib"}
 
 
 # -- bad input -----------------------------------------------------------------------------------
@@ -442,3 +444,77 @@ def test_a_failed_run_is_one_line_in_the_index_and_the_sweep_goes_on(ray_cluster
     assert runs[bad]["status"] == "failed" and "\n" not in runs[bad]["error"]
     assert runs[bad]["error"].startswith("ConfigError: device='cuda'")
     assert "Traceback" in (sweep_dir / "errors" / f"{bad}.txt").read_text()
+
+
+def _children(pid: int) -> set[int]:
+    """The direct children of ``pid`` (Linux /proc)."""
+    out: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        out.update(int(c) for c in (task / "children").read_text().split())
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_to_the_sweep_alone_stops_its_runs_with_a_checkpoint(tmp_path, signum):
+    """``kill <sweep pid>`` (the parent only, as a scheduler or ``kill`` sends it): the parent
+    forwards SIGTERM to its workers, each run finishes its step and writes a checkpoint, and
+    the sweep exits 128 + signum at once, not when the runs would end (their budget is hours
+    here), leaving no worker behind. Periodic checkpoints are off, so the checkpoints found
+    are the signal's."""
+    import yaml
+
+    spec = {**TINY_SPEC, "seeds": [0], "budget": 10_000_000,
+            "set": {**TINY, "checkpoint_every": 10**6, "checkpoint_every_s": 10**6}}
+    (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
+    sweep_dir = tmp_path / "sweep"
+    proc = subprocess.Popen([sys.executable, "-m", "ovde.cli", "sweep", str(sweep_dir),
+                             "--spec", str(tmp_path / "spec.yaml"), "--workers", "2",
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    runs = [sweep_dir / "runs" / r for r in ("dsac__GridChaos-v0__s0",
+                                             "ovde_g__GridChaos-v0__s0")]
+    workers: set[int] = set()
+    try:
+        deadline = time.monotonic() + 120
+        while not all(len(_metrics(r)) >= 2 if (r / "metrics.csv").exists() else False
+                      for r in runs):                     # both runs past their first epoch
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.2)
+        workers = _children(proc.pid)
+        assert len(workers) >= 2
+        assert all(latest_checkpoint(r / "checkpoints") is None for r in runs)
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=60)
+        deadline = time.monotonic() + 10
+        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        survivors = {w for w in workers if _alive(w)}   # before the clean-up below
+    finally:  # a failing test leaves no process behind (runs of 10^7 steps)
+        for pid in ({proc.pid} if proc.poll() is None else set()) | workers:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+    assert proc.returncode == 128 + signum, err
+    assert f"interrupted by {signal.Signals(signum).name}" in err and "Traceback" not in err
+    for r in runs:
+        found = latest_checkpoint(r / "checkpoints")
+        assert found is not None, r.name                   # written on the signal
+        rows = _metrics(r)
+        assert float(rows[-1]["env_steps"]) <= found[1]["env_steps"] < 10_000_000
+    index = lib.read_index(sweep_dir)["runs"]
+    for r in runs:
+        assert index[r.name]["status"] == "failed"
+        assert index[r.name]["error"].startswith("interrupted (")
+    assert not survivors, "a worker outlived the sweep"

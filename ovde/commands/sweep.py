@@ -7,6 +7,7 @@ module level (the training stack is imported inside ``main``), so ``ovde --help`
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from importlib import resources
 
@@ -125,8 +126,10 @@ def main(args: argparse.Namespace) -> int:
                                workers=args.workers, address=args.address,
                                max_retries=args.max_retries, gpus_per_run=args.gpus_per_run,
                                quiet=args.quiet, source=source)
-    except KeyboardInterrupt:
-        print("ovde: sweep interrupted; rerun the same command to resume", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = int(getattr(exc, "signum", signal.SIGINT))
+        print(f"ovde: sweep interrupted by {signal.Signals(signum).name}; rerun the same "
+              "command to resume", file=sys.stderr)
+        return 128 + signum
     print(lib.summarize(result))
     return 0 if result.ok else EXIT_RUNS_FAILED
