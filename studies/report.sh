@@ -20,5 +20,7 @@ ls "$tmp/study/runs" > "$study/finished_runs.txt"  # the runs these tables are o
 rm -rf "$study/tables"
 "$py" -m ovde.cli table "$tmp/study" --out "$study/tables"
 "$py" -m ovde.cli plot "$tmp/study" --kind curves --smooth 10 --out "$study/figures"
-"$py" -m ovde.cli plot "$tmp/study" --kind visits --out "$study/figures"
+if compgen -G "$tmp/study/runs/*/state_visits.npy" > /dev/null; then  # GridChaos studies
+  "$py" -m ovde.cli plot "$tmp/study" --kind visits --out "$study/figures"
+fi
 "$py" studies/summarize.py "$tmp/study" && cp "$tmp/study/diagnostics.md" "$tmp/study/diagnostics.csv" "$study/"

@@ -8,7 +8,8 @@ over the epochs after the warm-up (``learning_starts``) of the logged explorer d
 (sigma_epistemic, sigma_aleatoric, phi, m, frac_m_negative, shift_norm; docs/runs.md), the
 first epoch a training episode reached the goal, and where the training steps went: the
 fraction of state visits right of the map's centre (x >= 0) and in the first quadrant (the
-goal's). Then the mean of each over the seeds of an algorithm. Pure function of the files.
+goal's; nan for envs without state visits). Then the mean of each over the seeds of an
+algorithm. Pure function of the files.
 """
 
 from __future__ import annotations
@@ -38,7 +39,11 @@ def run_row(run: Path) -> dict[str, object]:
         vals = [float(r[k]) for r in rows[warm_epochs:] if k in r]
         vals = [v for v in vals if math.isfinite(v)]
         out[k] = float(np.mean(vals)) if vals else math.nan
-    counts = np.load(run / "state_visits.npy", allow_pickle=False).astype(np.float64)
+    visits = run / "state_visits.npy"
+    if not visits.exists():  # an env without a 2-D position (the noisy MuJoCo tasks)
+        out["visits_x_pos"] = out["visits_quadrant_1"] = math.nan
+        return out
+    counts = np.load(visits, allow_pickle=False).astype(np.float64)
     half = counts.shape[0] // 2  # counts[ix, iy] over [-1, 1]^2: ix >= half is x >= 0
     total = counts.sum()
     out["visits_x_pos"] = float(counts[half:, :].sum() / total)
