@@ -201,3 +201,57 @@ def test_mujoco_pusher_action_is_normalised() -> None:
     env = gym.make("ovde/NoisyPusher-v0")
     assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
     env.close()
+
+
+def _pendulum_lqr_returns(noise_var, episodes: int = 8) -> list[float]:
+    """Returns of a discrete-time LQR controller that knows the model (linearised about the
+    upright state by central differences of one env step, weights diag(1, 10, 10, .1, .1, .1)
+    and 1; the true MuJoCo state, actions clipped to [-1, 1]) on the noisy pendulum."""
+    from scipy.linalg import solve_discrete_are
+
+    kwargs = {} if noise_var is None else {"noise_var": noise_var}
+    env = gym.make("ovde/NoisyInvertedDoublePendulum-v0", **kwargs)
+    env.reset(seed=0)
+    base = env.unwrapped.noise.unwrapped
+    nq = base.model.nq
+
+    def state() -> np.ndarray:
+        return np.concatenate([base.data.qpos, base.data.qvel]).astype(np.float64)
+
+    def step_from(x: np.ndarray, u: float) -> np.ndarray:
+        base.set_state(x[:nq], x[nq:])
+        base.do_simulation(np.array([u]), base.frame_skip)
+        return state()
+
+    n, eps = 2 * nq, 1e-5
+    a = np.stack([(step_from(np.eye(n)[i] * eps, 0.0) - step_from(-np.eye(n)[i] * eps, 0.0))
+                  / (2 * eps) for i in range(n)], axis=1)
+    b = ((step_from(np.zeros(n), eps) - step_from(np.zeros(n), -eps)) / (2 * eps))[:, None]
+    q, r = np.diag([1.0, 10.0, 10.0, 0.1, 0.1, 0.1]), np.eye(1)
+    p = solve_discrete_are(a, b, q, r)
+    k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+    out = []
+    for ep in range(episodes):
+        env.reset(seed=100 + ep)
+        total, done = 0.0, False
+        while not done:
+            u = float(np.clip(-(k @ state())[0], -1.0, 1.0))
+            _, rew, term, trunc, _ = env.step(np.array([u], dtype=np.float32))
+            total, done = total + float(rew), term or trunc
+        out.append(total)
+    env.close()
+    return out
+
+
+@needs_mujoco
+def test_pendulum_default_noise_lets_a_model_based_controller_reach_table_3() -> None:
+    """Table 3 reports ~933 on N-InvDbPendulum (horizon 100, about 9.35 per step at most). With
+    the task's default noise a controller that knows the model reaches it in every episode;
+    with the other tasks' variances (0.5, 0.1) it falls early in most episodes, which is why
+    the pendulum's default is one tenth of them (docs/envs.md)."""
+    pytest.importorskip("scipy")
+    assert gym.make("ovde/NoisyInvertedDoublePendulum-v0").unwrapped.noise.noise_var == (0.05,
+                                                                                         0.01)
+    assert min(_pendulum_lqr_returns(noise_var=(0.0, 0.0))) > 930
+    assert min(_pendulum_lqr_returns(noise_var=None)) > 925
+    assert np.mean(_pendulum_lqr_returns(noise_var=(0.5, 0.1))) < 700

@@ -8,6 +8,8 @@ Appendix E.6. Our choices, kept fixed (docs/envs.md gives the reasons):
 - a gust on a step with probability ``noise_prob = 0.5``;
 - variances ``noise_var = (0.5, 0.1)`` in region 0 / region 1, in squared half-action-range
   units: the values of GridChaos's standard setting S (Table 2), the paper's only numbers;
+  InvertedDoublePendulum one tenth of them, ``(0.05, 0.01)``: under (0.5, 0.1) a controller
+  that knows the model averages about 300, so Table 3's ~933 would be impossible;
 - the region is the sign of one observed coordinate, region 0 (noisy) being the side away from
   progress, as GridChaos's noisy left half is the side away from the goal:
 
@@ -62,7 +64,8 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
         base_id: the Gymnasium id of the task, e.g. ``"Ant-v5"``.
         horizon: steps before truncation (Section 5.3: 100; Appendix E.6: 250-1000).
         noise_prob, noise_var, region_index, region_threshold: see
-            :class:`ovde.envs.noisy.HeteroscedasticActionNoise`.
+            :class:`ovde.envs.noisy.HeteroscedasticActionNoise`; ``noise_var`` None is the
+            task's ``NOISE_VAR``.
         render_mode: passed to the base task.
         **base_kwargs: passed to ``gymnasium.make`` for the base task.
     """
@@ -70,13 +73,15 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 20}
     BASE_ID = ""
     REGION_INDEX = 0
+    NOISE_VAR: tuple[float, float] = (0.5, 0.1)
+    """The task's default ``noise_var`` (docs/envs.md gives each task's and why)."""
 
     def __init__(
         self,
         base_id: str | None = None,
         horizon: int = 100,
         noise_prob: float = 0.5,
-        noise_var: Sequence[float] = (0.5, 0.1),
+        noise_var: Sequence[float] | None = None,
         region_index: int | None = None,
         region_threshold: float = 0.0,
         render_mode: str | None = None,
@@ -99,7 +104,8 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
             base = RescaleAction(base, np.full(act.shape, -1.0, act.dtype),
                                  np.full(act.shape, 1.0, act.dtype))
         self._env = HeteroscedasticActionNoise(
-            base, noise_prob=noise_prob, noise_var=noise_var,
+            base, noise_prob=noise_prob,
+            noise_var=self.NOISE_VAR if noise_var is None else noise_var,
             region_index=self.REGION_INDEX if region_index is None else region_index,
             region_threshold=region_threshold)
         self.base_id = base_id
@@ -215,7 +221,10 @@ class NoisyPusherEnv(NoisyMujocoEnv):
 
 
 class NoisyInvertedDoublePendulumEnv(NoisyMujocoEnv):
-    """Noisy InvertedDoublePendulum (Table 3): region by cart position, obs[0]."""
+    """Noisy InvertedDoublePendulum (Table 3): region by cart position, obs[0]; one tenth of
+    the other tasks' noise variances, under which a controller that knows the model reaches
+    Table 3's ~933 (with theirs it averages about 300; docs/envs.md)."""
 
     BASE_ID = "InvertedDoublePendulum-v5"
     REGION_INDEX = 0
+    NOISE_VAR = (0.05, 0.01)
