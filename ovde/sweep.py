@@ -539,7 +539,8 @@ def _finished(run_dir: Path) -> dict[str, Any] | None:
         return None
 
 
-def run_task(task: dict[str, Any], handle_signals: bool = False) -> dict[str, Any]:
+def run_task(task: dict[str, Any], handle_signals: bool = False,
+             callbacks: Iterable[Any] = ()) -> dict[str, Any]:
     """One run, as a worker executes it: finished -> nothing; a checkpoint -> resume it;
     otherwise clear the run directory and start fresh. Never raises for a failed run: the
     result says ``status`` "done" or "failed" with a one-line ``error`` and the traceback.
@@ -547,6 +548,7 @@ def run_task(task: dict[str, Any], handle_signals: bool = False) -> dict[str, An
     ``task``: ``run_id``, ``run_dir`` (absolute), ``config`` (``Config.to_dict()``).
     ``handle_signals``: SIGINT/SIGTERM finish the current step, write a checkpoint and end the
     run as failed with ``RunInterrupted`` (the local pool's workers; Ray cancels its tasks).
+    ``callbacks``: more ``ovde.callbacks.Callback`` objects for the run.
     """
     run_dir = Path(task["run_dir"])
     out: dict[str, Any] = {"run_id": task["run_id"], "host": socket.gethostname(),
@@ -562,7 +564,7 @@ def run_task(task: dict[str, Any], handle_signals: bool = False) -> dict[str, An
             elif run_dir.exists():  # killed before its first checkpoint: start again
                 shutil.rmtree(run_dir)
             train_run(config, run_dir, resume=found is not None,
-                      callbacks=_kill_hook(task["run_id"]), progress="none",
+                      callbacks=[*_kill_hook(task["run_id"]), *callbacks], progress="none",
                       handle_signals=handle_signals)
             summary = _finished(run_dir) or {}
         out.update(status="done", final_eval_return=summary.get("final_eval_return"),
@@ -575,17 +577,47 @@ def run_task(task: dict[str, Any], handle_signals: bool = False) -> dict[str, An
     return out
 
 
-def _local_worker_init() -> None:
+_STOP: Any = None
+"""In a local pool's worker: the pool's stop event (``multiprocessing.Event``), set by the
+parent when the sweep is interrupted."""
+
+
+def _local_worker_init(stop: Any) -> None:
     """A pool worker ignores SIGINT and SIGTERM while it waits for a task; during a task the
     run's own handlers (``handle_signals``) take them. So Ctrl-C on a terminal (which reaches
     every process of the group) stops each run at its next step with a checkpoint instead of
-    killing idle workers, and the parent's forwarded SIGTERM does the same."""
+    killing idle workers, and the parent's forwarded SIGTERM does the same. ``stop`` is the
+    pool's stop event (see ``_run_task_local``)."""
+    global _STOP
+    _STOP = stop
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
+def _stop_when_set(event: Any) -> Any:
+    """A callback that stops its run at an epoch's end once ``event`` is set: for a run that
+    was still starting (signals ignored) when the parent's SIGTERM came. It calls the run's own
+    signal handler, as a first SIGTERM would, unless a signal already stopped the run (its
+    handler is then the default again, and a second real signal would kill the process)."""
+    from ovde.callbacks import Callback
+
+    class StopWhenSet(Callback):
+        def on_epoch_end(self, trainer: Any, row: dict[str, float]) -> None:
+            handler = signal.getsignal(signal.SIGTERM)
+            if event.is_set() and callable(handler):
+                handler(signal.SIGTERM, None)
+
+    return StopWhenSet()
+
+
 def _run_task_local(task: dict[str, Any]) -> dict[str, Any]:
-    return run_task(task, handle_signals=True)
+    """A task of the local pool: none once the sweep is interrupted (a task the pool had
+    already queued when the parent stopped it), else :func:`run_task` with signal handling."""
+    if _STOP is not None and _STOP.is_set():
+        return {"run_id": task["run_id"], "status": "failed", "end": _now(),
+                "error": "interrupted before it started; rerun the same command to resume"}
+    extra = [_stop_when_set(_STOP)] if _STOP is not None else []
+    return run_task(task, handle_signals=True, callbacks=extra)
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -873,8 +905,9 @@ def run_sweep(sweep_dir: str | Path, spec: SweepSpec, *, backend: str = "local",
 
 def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None:
     ctx = multiprocessing.get_context("spawn")
+    stop = ctx.Event()
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                initializer=_local_worker_init) as pool:
+                                initializer=_local_worker_init, initargs=(stop,)) as pool:
         futures = {pool.submit(_run_task_local, t): t["run_id"] for t in tasks}
         pending = set(futures)
         try:
@@ -894,7 +927,9 @@ def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None
         except KeyboardInterrupt:
             # Start nothing more, and stop the runs in flight: each worker gets one SIGTERM
             # (a worker that Ctrl-C reached already stops; SIGTERM after SIGINT changes nothing),
-            # finishes its step, writes a checkpoint and returns; then the pool is shut down.
+            # finishes its step, writes a checkpoint and returns. Then the stop event: the
+            # tasks the pool had already queued return at once, and a run that was still
+            # starting (signals ignored) stops at its first epoch's end. Then the shutdown.
             # The pool's own processes (``_processes``: no public accessor; the sweep's signal
             # test fails if it goes), not every child of the caller's process.
             for pid in list(getattr(pool, "_processes", None) or {}):
@@ -902,6 +937,7 @@ def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None
                     os.kill(pid, signal.SIGTERM)
                 except ProcessLookupError:
                     pass
+            stop.set()
             pool.shutdown(wait=True, cancel_futures=True)
             raise
 

@@ -470,11 +470,12 @@ def test_a_signal_to_the_sweep_alone_stops_its_runs_with_a_checkpoint(tmp_path, 
     """``kill <sweep pid>`` (the parent only, as a scheduler or ``kill`` sends it): the parent
     forwards SIGTERM to its workers, each run finishes its step and writes a checkpoint, and
     the sweep exits 128 + signum at once, not when the runs would end (their budget is hours
-    here), leaving no worker behind. Periodic checkpoints are off, so the checkpoints found
-    are the signal's."""
+    here), leaving no worker behind. Four runs on two workers, so the pool has queued tasks
+    when the signal comes (they must not start). Periodic checkpoints are off, so the
+    checkpoints found are the signal's."""
     import yaml
 
-    spec = {**TINY_SPEC, "seeds": [0], "budget": 10_000_000,
+    spec = {**TINY_SPEC, "seeds": [0, 1], "budget": 10_000_000,
             "set": {**TINY, "checkpoint_every": 10**6, "checkpoint_every_s": 10**6}}
     (tmp_path / "spec.yaml").write_text(yaml.safe_dump(spec))
     sweep_dir = tmp_path / "sweep"
@@ -514,7 +515,7 @@ def test_a_signal_to_the_sweep_alone_stops_its_runs_with_a_checkpoint(tmp_path, 
         rows = _metrics(r)
         assert float(rows[-1]["env_steps"]) <= found[1]["env_steps"] < 10_000_000
     index = lib.read_index(sweep_dir)["runs"]
-    for r in runs:
-        assert index[r.name]["status"] == "failed"
-        assert index[r.name]["error"].startswith("interrupted (")
+    assert list(index) == RUN_IDS
+    for r in index.values():
+        assert r["status"] == "failed" and r["error"].startswith("interrupted ("), r
     assert not survivors, "a worker outlived the sweep"
