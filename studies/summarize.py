@@ -5,7 +5,8 @@
 Reads every finished run directory below the study (config.yaml, metrics.csv, summary.json,
 state_visits.npy) and writes STUDY/diagnostics.md and STUDY/diagnostics.csv: per run, the means
 over the epochs after the warm-up (``learning_starts``) of the logged explorer diagnostics
-(sigma_epistemic, sigma_aleatoric, phi, m, frac_m_negative, shift_norm; docs/runs.md), the
+(sigma_epistemic, sigma_aleatoric, phi, m, frac_m_negative, shift_norm; docs/runs.md) and of
+sigma_aleatoric and shift_norm over the last tenth of the epochs, the
 first epoch a training episode reached the goal, and where the training steps went: the
 fraction of state visits right of the map's centre (x >= 0) and in the first quadrant (the
 goal's; nan for envs without state visits). Then the mean of each over the seeds of an
@@ -25,6 +26,7 @@ import numpy as np
 import yaml
 
 DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm")
+LAST = ("sigma_aleatoric", "shift_norm")
 
 
 def run_row(run: Path) -> dict[str, object]:
@@ -39,6 +41,10 @@ def run_row(run: Path) -> dict[str, object]:
         vals = [float(r[k]) for r in rows[warm_epochs:] if k in r]
         vals = [v for v in vals if math.isfinite(v)]
         out[k] = float(np.mean(vals)) if vals else math.nan
+    for k in LAST:  # the last tenth of the epochs: where a growing value ends up
+        vals = [float(r[k]) for r in rows[-max(1, len(rows) // 10):] if k in r]
+        vals = [v for v in vals if math.isfinite(v)]
+        out[f"{k}_last10pct"] = float(np.mean(vals)) if vals else math.nan
     visits = run / "state_visits.npy"
     if not visits.exists():  # an env without a 2-D position (the noisy MuJoCo tasks)
         out["visits_x_pos"] = out["visits_quadrant_1"] = math.nan
@@ -66,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.study}: no finished runs", file=sys.stderr)
         return 2
     rows = [run_row(r.parent) for r in runs]
-    cols = ["algo", "seed", "epochs", "frg_train_epoch", *DIAG, "visits_x_pos",
+    last = [f"{k}_last10pct" for k in LAST]
+    cols = ["algo", "seed", "epochs", "frg_train_epoch", *DIAG, *last, "visits_x_pos",
             "visits_quadrant_1"]
     with (args.study / "diagnostics.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
@@ -74,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         for r in rows:
             w.writerow({k: r[k] for k in cols})
     algos = sorted({str(r["algo"]) for r in rows})
-    num = [*DIAG, "visits_x_pos", "visits_quadrant_1"]
+    num = [*DIAG, *last, "visits_x_pos", "visits_quadrant_1"]
     lines = ["Per algorithm: the mean over its finished seeds of each run's mean after the "
              "warm-up (explorer diagnostics; nan where the explorer logs none) and of the "
              "fraction of its training steps' states with x >= 0 and in the first quadrant. "
