@@ -15,7 +15,7 @@ import shutil
 import signal
 import sys
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -65,13 +65,17 @@ class RunResult:
 
 
 class _StopFlag:
-    """Set by SIGINT/SIGTERM; the loop checks it after every step (a safe point)."""
+    """Set by SIGINT/SIGTERM, or ``stop_when()`` true; the loop checks it after every step (a
+    safe point). A ``stop_when`` stop counts as SIGTERM."""
 
-    def __init__(self) -> None:
+    def __init__(self, stop_when: Callable[[], bool] | None = None) -> None:
         self.signum: int | None = None
         self._old: dict[int, Any] = {}
+        self._stop_when = stop_when
 
     def __call__(self) -> bool:
+        if self.signum is None and self._stop_when is not None and self._stop_when():
+            self.signum = signal.SIGTERM
         return self.signum is not None
 
     def _handle(self, signum: int, _frame: Any) -> None:
@@ -195,7 +199,8 @@ def run_callbacks(trainer: Trainer, run_dir: Path | None, *, tensorboard: bool,
 
 def train(config: Config | None = None, run_dir: str | Path | None = None, *,
           resume: bool = False, callbacks: Iterable[Callback] = (), tensorboard: bool = False,
-          progress: ProgressMode = "none", handle_signals: bool = False) -> RunResult:
+          progress: ProgressMode = "none", handle_signals: bool = False,
+          stop_when: Callable[[], bool] | None = None) -> RunResult:
     """Run one experiment to ``config.total_steps``; with ``run_dir``, write a run directory.
 
     A run directory (docs/runs.md) holds config.yaml, metrics.csv (rewritten every epoch),
@@ -216,6 +221,9 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
         progress: "auto", "bar", "log" or "none" (see ``ovde.progress``).
         handle_signals: SIGINT/SIGTERM finish the current step, write a checkpoint and raise
             RunInterrupted (main thread only).
+        stop_when: polled after every step; when it returns True the run stops as on SIGTERM
+            (a checkpoint, then RunInterrupted). ``ovde sweep``'s workers pass their pool's
+            stop event.
 
     Raises:
         ConfigError, RunError, CheckpointError: before anything is written (a bad setting, a
@@ -257,7 +265,7 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
     user = CallbackList(callbacks)  # checked before anything is built
 
     trainer: Trainer | None = None
-    stop = _StopFlag()
+    stop = _StopFlag(stop_when)
     lock = RunLock(out_dir) if out_dir is not None else None
     writing = False  # from the first write on, a failed write is one line with the remedy
     try:

@@ -31,7 +31,7 @@ import sys
 import threading
 import time
 import traceback
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -540,7 +540,7 @@ def _finished(run_dir: Path) -> dict[str, Any] | None:
 
 
 def run_task(task: dict[str, Any], handle_signals: bool = False,
-             callbacks: Iterable[Any] = ()) -> dict[str, Any]:
+             stop_when: Callable[[], bool] | None = None) -> dict[str, Any]:
     """One run, as a worker executes it: finished -> nothing; a checkpoint -> resume it;
     otherwise clear the run directory and start fresh. Never raises for a failed run: the
     result says ``status`` "done" or "failed" with a one-line ``error`` and the traceback.
@@ -548,7 +548,7 @@ def run_task(task: dict[str, Any], handle_signals: bool = False,
     ``task``: ``run_id``, ``run_dir`` (absolute), ``config`` (``Config.to_dict()``).
     ``handle_signals``: SIGINT/SIGTERM finish the current step, write a checkpoint and end the
     run as failed with ``RunInterrupted`` (the local pool's workers; Ray cancels its tasks).
-    ``callbacks``: more ``ovde.callbacks.Callback`` objects for the run.
+    ``stop_when``: polled after every step; True stops the run as SIGTERM does.
     """
     run_dir = Path(task["run_dir"])
     out: dict[str, Any] = {"run_id": task["run_id"], "host": socket.gethostname(),
@@ -564,8 +564,8 @@ def run_task(task: dict[str, Any], handle_signals: bool = False,
             elif run_dir.exists():  # killed before its first checkpoint: start again
                 shutil.rmtree(run_dir)
             train_run(config, run_dir, resume=found is not None,
-                      callbacks=[*_kill_hook(task["run_id"]), *callbacks], progress="none",
-                      handle_signals=handle_signals)
+                      callbacks=_kill_hook(task["run_id"]), progress="none",
+                      handle_signals=handle_signals, stop_when=stop_when)
             summary = _finished(run_dir) or {}
         out.update(status="done", final_eval_return=summary.get("final_eval_return"),
                    wall_s=summary.get("wall_s"), env_steps=summary.get("env_steps"),
@@ -594,35 +594,21 @@ def _local_worker_init(stop: Any) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
-def _stop_when_set(event: Any) -> Any:
-    """A callback that stops its run at an epoch's end once ``event`` is set: for a run that
-    was still starting (signals ignored) when the parent's SIGTERM came. It calls the run's own
-    signal handler, as a first SIGTERM would, unless a signal already stopped the run (its
-    handler is then the default again, and a second real signal would kill the process)."""
-    from ovde.callbacks import Callback
-
-    class StopWhenSet(Callback):
-        def on_epoch_end(self, trainer: Any, row: dict[str, float]) -> None:
-            handler = signal.getsignal(signal.SIGTERM)
-            if event.is_set() and callable(handler):
-                handler(signal.SIGTERM, None)
-
-    return StopWhenSet()
-
-
 def _run_task_local(task: dict[str, Any]) -> dict[str, Any]:
     """A task of the local pool: none once the sweep is interrupted (a task the pool had
-    already queued when the parent stopped it), else :func:`run_task` with signal handling."""
+    already queued when the parent stopped it), else :func:`run_task` with signal handling
+    and the stop event polled after every step (a run still being built, signals ignored,
+    when the parent's SIGTERM came stops at its first step)."""
     if _STOP is not None and _STOP.is_set():
         return {"run_id": task["run_id"], "status": "failed", "end": _now(),
                 "error": "interrupted before it started; rerun the same command to resume"}
-    extra = [_stop_when_set(_STOP)] if _STOP is not None else []
-    return run_task(task, handle_signals=True, callbacks=extra)
+    return run_task(task, handle_signals=True,
+                    stop_when=_STOP.is_set if _STOP is not None else None)
 
 
 class SweepInterrupted(KeyboardInterrupt):
     """SIGINT (Ctrl-C) or SIGTERM stopped the sweep; ``signum`` says which (the exit status is
-    128 + signum). The runs in flight wrote a checkpoint first."""
+    128 + signum). On the local pool the runs in flight wrote a checkpoint first."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
@@ -929,7 +915,7 @@ def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None
             # (a worker that Ctrl-C reached already stops; SIGTERM after SIGINT changes nothing),
             # finishes its step, writes a checkpoint and returns. Then the stop event: the
             # tasks the pool had already queued return at once, and a run that was still
-            # starting (signals ignored) stops at its first epoch's end. Then the shutdown.
+            # starting (signals ignored) stops at its first step. Then the shutdown.
             # The pool's own processes (``_processes``: no public accessor; the sweep's signal
             # test fails if it goes), not every child of the caller's process.
             for pid in list(getattr(pool, "_processes", None) or {}):

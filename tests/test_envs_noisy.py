@@ -7,6 +7,7 @@ import math
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -204,43 +205,18 @@ def test_mujoco_pusher_action_is_normalised() -> None:
 
 
 def _pendulum_lqr_returns(noise_var, episodes: int = 8) -> list[float]:
-    """Returns of a discrete-time LQR controller that knows the model (linearised about the
-    upright state by central differences of one env step, weights diag(1, 10, 10, .1, .1, .1)
-    and 1; the true MuJoCo state, actions clipped to [-1, 1]) on the noisy pendulum."""
-    from scipy.linalg import solve_discrete_are
+    """Returns of ``studies/idp_controller.py``'s LQR controller (it knows the model: linearised
+    about the upright state, the true MuJoCo state, actions clipped to [-1, 1]) on the noisy
+    pendulum: the script docs/envs.md quotes, loaded from its file."""
 
-    kwargs = {} if noise_var is None else {"noise_var": noise_var}
-    env = gym.make("ovde/NoisyInvertedDoublePendulum-v0", **kwargs)
-    env.reset(seed=0)
-    base = env.unwrapped.noise.unwrapped
-    nq = base.model.nq
-
-    def state() -> np.ndarray:
-        return np.concatenate([base.data.qpos, base.data.qvel]).astype(np.float64)
-
-    def step_from(x: np.ndarray, u: float) -> np.ndarray:
-        base.set_state(x[:nq], x[nq:])
-        base.do_simulation(np.array([u]), base.frame_skip)
-        return state()
-
-    n, eps = 2 * nq, 1e-5
-    a = np.stack([(step_from(np.eye(n)[i] * eps, 0.0) - step_from(-np.eye(n)[i] * eps, 0.0))
-                  / (2 * eps) for i in range(n)], axis=1)
-    b = ((step_from(np.zeros(n), eps) - step_from(np.zeros(n), -eps)) / (2 * eps))[:, None]
-    q, r = np.diag([1.0, 10.0, 10.0, 0.1, 0.1, 0.1]), np.eye(1)
-    p = solve_discrete_are(a, b, q, r)
-    k = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
-    out = []
-    for ep in range(episodes):
-        env.reset(seed=100 + ep)
-        total, done = 0.0, False
-        while not done:
-            u = float(np.clip(-(k @ state())[0], -1.0, 1.0))
-            _, rew, term, trunc, _ = env.step(np.array([u], dtype=np.float32))
-            total, done = total + float(rew), term or trunc
-        out.append(total)
-    env.close()
-    return out
+    path = Path(__file__).resolve().parent.parent / "studies" / "idp_controller.py"
+    spec = importlib.util.spec_from_file_location("idp_controller", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    if noise_var == (0.0, 0.0):
+        return mod.run(mod.lqr_gain(), episodes, noise=False, seed=100)
+    return mod.run(mod.lqr_gain(), episodes, noise=True, seed=100, noise_var=noise_var)
 
 
 @needs_mujoco
