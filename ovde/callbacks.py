@@ -319,7 +319,7 @@ class VisitWindows:
     window k's entries are ``cells[offsets[k]:offsets[k + 1]]``. ``partial`` is the window in
     progress (dense). Memory: 8 bytes (int32 cell + int32 count) per visited cell per window,
     so at most 8 * min(window, bins**2) bytes per window and 8 bytes per env step in all;
-    a GridChaos run of 125,000 steps with window 1000 keeps at most 1 MB (docs/inspect.md).
+    a GridChaos run of 135,000 steps with window 1000 keeps at most 1.1 MB (docs/inspect.md).
     """
 
     window: int

@@ -221,7 +221,10 @@ def test_presets_are_data_with_the_paper_values():
     for name in preset_names():
         Config.from_dict({**Config().to_dict(), **load_preset(name)}).validate()
     g = load_preset("paper-gridchaos")
-    assert (g["steps_per_epoch"], g["total_steps"], g["buffer_size"]) == (100, 125_000, 100_000)
+    assert (g["steps_per_epoch"], g["total_steps"], g["buffer_size"]) == (100, 135_000, 100_000)
+    # rlkit's 1250 epochs start after its warm-up; ours count it (docs/decisions.md).
+    ref = load_preset("paper-reference")
+    assert (g["total_steps"] - ref["learning_starts"]) // g["steps_per_epoch"] == 1250
     m = load_preset("paper-mujoco")
     assert (m["steps_per_epoch"], m["buffer_size"]) == (1000, 1_000_000)
     n = load_preset("paper-noisy-mujoco")

@@ -82,7 +82,7 @@ def test_expand_gives_readable_ids_in_order_and_applies_settings_in_order():
     assert cfg.ovd.explore_step == 0.01
     assert cfg.env_kwargs == {"noise": "F", "noise_model": "mapped"}  # the grid over the preset
     assert cfg.ovd.beta == 2.4 and cfg.batch_size == 64
-    assert cfg.total_steps == 15000             # budget over the preset's 125000
+    assert cfg.total_steps == 15000             # budget over the preset's 135000
     assert cfg.steps_per_epoch == 100 and cfg.buffer_size == 100_000   # the preset
     assert cfg.torch_threads == 1               # the sweep's default (DEFAULT_TORCH_THREADS)
     assert plans[2].grid == {"ovd.explore_step": 0.01, "env_kwargs.noise": "F"}
@@ -127,7 +127,10 @@ def test_suites_match_the_papers_studies():
     assert len(t5) == 6 * 4 * 5                 # rows S, A-E x 4 algorithms x 5 seeds
     assert {p.config.env_kwargs["noise"] for p in t5} == set("SABCDE")
     assert {p.algo for p in t5} == {"dsac", "ovde_g", "ovde_q", "doac"}
-    assert {p.config.total_steps for p in t5} == {125_000}     # 1250 epochs x 100 steps
+    # 10,000 warm-up steps, then 1250 training epochs x 100 steps (docs/decisions.md)
+    assert {p.config.total_steps for p in t5} == {135_000}
+    assert {(p.config.total_steps - p.config.learning_starts) // p.config.steps_per_epoch
+            for p in t5} == {1250}
     t6 = lib.expand(lib.spec_from_dict(lib.load_suite("table6")))
     assert len(t6) == 5 * 6 * 5                 # rows F-J x 6 algorithms x 5 seeds
     assert {p.config.env_kwargs["noise"] for p in t6} == set("FGHIJ")
@@ -135,11 +138,12 @@ def test_suites_match_the_papers_studies():
     pytest.importorskip("mujoco")
     t3 = lib.expand(lib.spec_from_dict(lib.load_suite("table3")))
     assert len(t3) == 5 * 5 * 5                 # 5 noisy tasks x 5 algorithms x 5 seeds
-    steps = {p.env: p.config.total_steps for p in t3}
-    # Table 3's epochs x 100 steps (horizon 100): 2500, 1250, 1250, 1250, 300 epochs.
-    assert steps == {"NoisyAnt-v0": 250_000, "NoisyHalfCheetah-v0": 125_000,
-                     "NoisyHopper-v0": 125_000, "NoisyPusher-v0": 125_000,
-                     "NoisyInvertedDoublePendulum-v0": 30_000}
+    epochs = {p.env: (p.config.total_steps - p.config.learning_starts) // p.config.steps_per_epoch
+              for p in t3}
+    # Table 3's training epochs of 100 steps (horizon 100) after the 10,000-step warm-up.
+    assert epochs == {"NoisyAnt-v0": 2500, "NoisyHalfCheetah-v0": 1250, "NoisyHopper-v0": 1250,
+                      "NoisyPusher-v0": 1250, "NoisyInvertedDoublePendulum-v0": 300}
+    assert {p.config.learning_starts for p in t3} == {10_000}
     assert {p.config.env_kwargs["horizon"] for p in t3} == {100}
     f4 = lib.expand(lib.spec_from_dict(lib.load_suite("fig4c")))
     assert sorted({p.config.ovd.explore_step for p in f4}) == [
@@ -148,6 +152,8 @@ def test_suites_match_the_papers_studies():
     f6 = lib.expand(lib.spec_from_dict(lib.load_suite("fig6")))
     assert [p.algo for p in f6] == ["sac", "dsac", "doac", "ovde_g", "ovde_q"]
     assert {p.seed for p in f6} == {0}          # "1 trial of each algorithm" (App. E.1)
+    assert {p.config.total_steps for p in f6} == {10_000 + 2500 * 100}   # Table 3's Noisy Ant
+    assert {p.config.total_steps for p in f4} == {10_000 + 1250 * 100}   # "total 1250 epoch"
 
 
 def test_index_is_always_readable_while_it_is_rewritten(tmp_path):

@@ -1,6 +1,6 @@
 description: >-
   Figure 4(c) (Section 5.4): sensitivity of OVDE_G to the step size alpha (ovd.explore_step)
-  on Noisy Ant, the caption's nine values 0.0005-0.8, 5 seeds, 1250 epochs of 100 steps
+  on Noisy Ant, the caption's nine values 0.0005-0.8, 5 seeds, 1250 training epochs of 100 steps
   (paper-noisy-mujoco preset).
 preset: paper-noisy-mujoco
 algos: [ovde_g]

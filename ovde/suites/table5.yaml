@@ -1,6 +1,6 @@
 description: >-
   Table 5 (Appendix E.3): GridChaos noise rows S, A-E x DSAC, OVDE_G, OVDE_Q, DOAC,
-  5 seeds, 1250 epochs of 100 steps (paper-gridchaos preset).
+  5 seeds, 1250 training epochs of 100 steps (paper-gridchaos preset).
 preset: paper-gridchaos
 algos: [dsac, ovde_g, ovde_q, doac]
 envs: [ovde/GridChaos-v0]
