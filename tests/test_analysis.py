@@ -364,6 +364,26 @@ def test_curves_with_key_draws_its_values_as_lines(tmp_path):
     assert [c.mean[0] for c in lines] == pytest.approx([0.5, 10.5])
 
 
+def test_long_panel_titles_wrap_instead_of_running_into_the_next_panel():
+    from matplotlib.figure import Figure
+
+    ax = Figure().add_subplot(1, 1, 1)
+    label = "ovde/NoisyInvertedDoublePendulum-v0 horizon=100 explore_step=0.0005"
+    figures._title(ax, label)
+    assert ax.get_title() == ("ovde/NoisyInvertedDoublePendulum-v0 horizon=100\n"
+                              "explore_step=0.0005")                    # at a space, <= 48
+    figures._title(ax, "ovde/GridChaos-v0 noise=S\nrelative to dsac (no SAC run)")
+    assert ax.get_title() == "ovde/GridChaos-v0 noise=S\nrelative to dsac (no SAC run)"
+
+
+def test_sensitivity_axis_is_logarithmic_only_over_two_decades_of_positive_values():
+    assert figures._log_axis([0.0005, 0.01, 0.05, 0.8])
+    assert figures._log_axis([0.01, 1.0])
+    assert not figures._log_axis([0.01, 0.5])                # 50x: linear
+    assert not figures._log_axis([0.0, 0.01, 1.0])           # a zero: linear
+    assert not figures._log_axis([])
+
+
 def test_sensitivity_numbers(tmp_path):
     root = tmp_path / "s"
     for seed, (lo, hi) in enumerate([(10.0, 30.0), (20.0, 50.0)]):

@@ -10,6 +10,7 @@ pyplot's global state.
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +57,13 @@ def _figure(n_panels: int, panel: tuple[float, float] = (5.0, 3.4)):  # type: ig
     FigureCanvasAgg(fig)
     axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n_panels)]
     return fig, axes
+
+
+def _title(ax: Any, text: str, width: int = 48) -> None:
+    """A panel's title, each line wrapped at spaces to ``width`` characters so that the
+    titles of side-by-side panels (long env ids and grid values) do not run into each other."""
+    lines = [textwrap.fill(line, width, break_long_words=False) for line in text.split("\n")]
+    ax.set_title("\n".join(lines), fontsize=10)
 
 
 def _save(fig: Any, out_base: Path) -> list[Path]:
@@ -137,7 +145,7 @@ def plot_curves(study: Study, out_base: Path, smooth: int = 10,
             if np.any(np.isfinite(c.spread)):
                 ax.fill_between(c.epochs, c.mean - c.spread, c.mean + c.spread,
                                 color=colour, alpha=0.2, lw=0)
-        ax.set_title(setting_label(setting), fontsize=10)
+        _title(ax, setting_label(setting))
         spe = _common(c.steps_per_epoch for c in panel)
         ax.set_xlabel("epoch" + (f" ({spe} env steps each)" if spe is not None else ""))
         ax.set_ylabel("evaluation return")
@@ -212,6 +220,12 @@ def sensitivity(study: Study, key: str, metric: str | None = None, last: int = 1
     return out
 
 
+def _log_axis(xs: Sequence[float]) -> bool:
+    """A log x axis for positive values that span two decades or more (Fig. 4c's explore
+    steps 0.0005-0.8 would crowd at the left of a linear axis)."""
+    return bool(xs) and min(xs) > 0 and max(xs) / min(xs) >= 100
+
+
 def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
                      metric: str | None = None, last: int = 100,
                      spread_kind: str = "half-std") -> list[Path]:
@@ -230,7 +244,9 @@ def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
                         ms=4, capsize=3, lw=1.2, color=f"C{i % 10}", label=ln.algorithm)
         if not numeric:
             ax.set_xticks(range(len(categories)), categories)
-        ax.set_title(setting_label(setting) if setting else "all runs", fontsize=10)
+        elif _log_axis(all_x):
+            ax.set_xscale("log")
+        _title(ax, setting_label(setting) if setting else "all runs")
         ax.set_xlabel(short_key(key) if key.count(".") <= 1 else key)
         ax.set_ylabel("final evaluation return")
         ax.grid(alpha=0.3)
@@ -300,7 +316,7 @@ def plot_runtime(study: Study, out_base: Path, spread_kind: str = "half-std") ->
         title = setting_label(setting)
         if not is_sac:
             title += f"\nrelative to {ref} (no SAC run)"
-        ax.set_title(title, fontsize=10)
+        _title(ax, title)
         ax.grid(alpha=0.3, axis="y")
     if all(is_sac for _, is_sac, _ in data.values()):
         against = "SAC"
