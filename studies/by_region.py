@@ -10,7 +10,8 @@ docs/envs.md; GridChaos: the quadrant), and evaluates the critics at each state 
 policy's mean action tanh(mu_T(s)), the point where the explorers evaluate them: means of
 sigma_aleatoric, sigma_epistemic, Phi and m (``action_values``, Eqs. 11-13, 15), and the
 region's share of the states. Writes STUDY/by_region.md and STUDY/by_region.csv; the
-per-algorithm lines are means over its runs. A pure function of the checkpoints.
+per-algorithm lines are means over its runs (per algorithm and grid setting where the sweep
+had a grid, as in ``studies/summarize.py``). A pure function of the checkpoints.
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ import numpy as np
 import torch
 
 from ovde.analysis.inspect import action_values, load_run, policy_mean_action
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from summarize import setting_of  # noqa: E402  (the study scripts' one shared helper)
 
 COLS = ("share", "sigma_aleatoric", "sigma_epistemic", "phi", "m")
 
@@ -64,7 +68,8 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     rows = []
     for r, name in names.items():
         mask = reg == r
-        row: dict[str, object] = {"algo": run.config.algo, "seed": run.config.seed,
+        row: dict[str, object] = {"algo": setting_of(run_dir, run.config.algo),
+                                  "seed": run.config.seed,
                                   "env_steps": run.env_steps, "region": name,
                                   "states": int(mask.sum()), "share": float(mask.mean())}
         for k in COLS[1:]:

@@ -10,7 +10,8 @@ sigma_aleatoric and shift_norm over the last tenth of the epochs, the
 first epoch a training episode reached the goal, and where the training steps went: the
 fraction of state visits right of the map's centre (x >= 0) and in the first quadrant (the
 goal's; nan for envs without state visits). Then the mean of each over the seeds of an
-algorithm. Pure function of the files.
+algorithm (of an algorithm and grid setting where the sweep had a grid: the run id's
+``key=value`` parts, e.g. ``ovde_g explore_step=0.005``). Pure function of the files.
 """
 
 from __future__ import annotations
@@ -29,13 +30,20 @@ DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "sh
 LAST = ("sigma_aleatoric", "shift_norm")
 
 
+def setting_of(run: Path, algo: str) -> str:
+    """The algorithm and the run id's grid values (docs/experiments.md, run ids)."""
+    grid = [part for part in run.name.split("__")[2:] if "=" in part]
+    return " ".join([algo, *grid])
+
+
 def run_row(run: Path) -> dict[str, object]:
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     summary = json.loads((run / "summary.json").read_text())
     with (run / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     warm_epochs = math.ceil(cfg["learning_starts"] / cfg["steps_per_epoch"])
-    out: dict[str, object] = {"algo": cfg["algo"], "seed": cfg["seed"], "epochs": len(rows),
+    out: dict[str, object] = {"algo": setting_of(run, cfg["algo"]), "seed": cfg["seed"],
+                              "epochs": len(rows),
                               "frg_train_epoch": summary.get("frg_train_epoch")}
     for k in DIAG:
         vals = [float(r[k]) for r in rows[warm_epochs:] if k in r]
