@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ovde.analysis.tables import warmup_epochs, window_size
 from ovde.callbacks import (
     Callback,
     CallbackList,
@@ -389,19 +390,20 @@ def versions() -> dict[str, str | None]:
     return out
 
 
-def last_fraction_mean(values: list[float], fraction: float = 0.08, cap: int = 100) -> float:
-    """Mean of the last ``ceil(fraction * n)`` values, at most ``cap`` of them (Table 3's
-    "last 8% epoch (or at most the last 100 epoch)"); nan values are skipped."""
-    if not values:
-        return math.nan
-    k = max(1, min(cap, math.ceil(fraction * len(values))))
-    tail = [v for v in values[-k:] if not math.isnan(v)]
+def last_fraction_mean(values: list[float], cap: int = 100, warmup: int = 0) -> float:
+    """Mean of the last ``window_size(len(values), "last8pct", cap, warmup)`` values: Table 3's
+    "last 8% epoch (or at most the last 100 epoch)" over the epochs after ``warmup`` warm-up
+    epochs (the paper's epochs are training epochs; ``ovde.analysis.tables.window_size``, the
+    one definition of the window). nan values are skipped."""
+    k = window_size(len(values), "last8pct", cap, warmup)
+    tail = [v for v in values[-k:] if not math.isnan(v)] if k else []
     return float(np.mean(tail)) if tail else math.nan
 
 
 def summary(tr: Trainer) -> dict[str, Any]:
     """The content of ``summary.json`` (docs/runs.md lists each key)."""
     returns = [r["eval_return_mean"] for r in tr.metrics]
+    warm = warmup_epochs(tr.config.learning_starts, tr.config.steps_per_epoch)
     frg = next((int(r["epoch"]) for r in tr.metrics
                 if not math.isnan(r["reached_goal"]) and r["reached_goal"] > 0), None)
 
@@ -412,8 +414,8 @@ def summary(tr: Trainer) -> dict[str, Any]:
         "algo": tr.config.algo, "env_id": tr.config.env_id, "seed": tr.config.seed,
         "epochs": tr.epoch, "env_steps": tr.env_steps,
         "final_eval_return": clean(returns[-1]) if returns else None,
-        "last_8pct_eval_return": clean(last_fraction_mean(returns)),
-        "last_8pct_epochs": max(1, min(100, math.ceil(0.08 * len(returns)))) if returns else 0,
+        "last_8pct_eval_return": clean(last_fraction_mean(returns, warmup=warm)),
+        "last_8pct_epochs": window_size(len(returns), "last8pct", 100, warm),
         "frg_epoch": frg, "frg_train_epoch": tr.first_train_goal_epoch,
         "wall_s": tr.wall_s, "steps_per_s": tr.env_steps / tr.wall_s if tr.wall_s > 0 else None,
         "versions": versions(),

@@ -11,7 +11,7 @@ policy's mean action tanh(mu_T(s)), the point where the explorers evaluate them:
 sigma_aleatoric, sigma_epistemic, Phi and m (``action_values``, Eqs. 11-13, 15), and the
 region's share of the states. Writes STUDY/by_region.md and STUDY/by_region.csv; the
 per-algorithm lines are means over its runs (per algorithm and grid setting where the sweep
-had a grid, as in ``studies/summarize.py``). A pure function of the checkpoints.
+had a grid, as in ``studies/summarize.py``; one env per study). A pure function of the checkpoints.
 """
 
 from __future__ import annotations

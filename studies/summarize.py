@@ -6,12 +6,14 @@ Reads every finished run directory below the study (config.yaml, metrics.csv, su
 state_visits.npy) and writes STUDY/diagnostics.md and STUDY/diagnostics.csv: per run, the means
 over the epochs after the warm-up (``learning_starts``) of the logged explorer diagnostics
 (sigma_epistemic, sigma_aleatoric, phi, m, frac_m_negative, shift_norm; docs/runs.md) and of
-sigma_aleatoric and shift_norm over the last tenth of the epochs, the
+sigma_aleatoric and shift_norm over the last tenth of the epochs, its Table 3 score (the mean
+evaluation return over the last 8% of the training epochs, as ``ovde table``), the
 first epoch a training episode reached the goal, and where the training steps went: the
 fraction of state visits right of the map's centre (x >= 0) and in the first quadrant (the
 goal's; nan for envs without state visits). Then the mean of each over the seeds of an
 algorithm (of an algorithm and grid setting where the sweep had a grid: the run id's
-``key=value`` parts, e.g. ``ovde_g explore_step=0.005``). Pure function of the files.
+``key=value`` parts, e.g. ``ovde_g explore_step=0.005``; the env is not part of the label, so
+run it on one env's study). Pure function of the files.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+from ovde.analysis.tables import warmup_epochs, window_size
 
 DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm")
 LAST = ("sigma_aleatoric", "shift_norm")
@@ -41,9 +45,10 @@ def run_row(run: Path) -> dict[str, object]:
     summary = json.loads((run / "summary.json").read_text())
     with (run / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    warm_epochs = math.ceil(cfg["learning_starts"] / cfg["steps_per_epoch"])
+    warm_epochs = warmup_epochs(cfg["learning_starts"], cfg["steps_per_epoch"])
     out: dict[str, object] = {"algo": setting_of(run, cfg["algo"]), "seed": cfg["seed"],
                               "epochs": len(rows),
+                              "last8pct_return": last8pct(rows, warm_epochs),
                               "frg_train_epoch": summary.get("frg_train_epoch")}
     for k in DIAG:
         vals = [float(r[k]) for r in rows[warm_epochs:] if k in r]
@@ -65,6 +70,14 @@ def run_row(run: Path) -> dict[str, object]:
     return out
 
 
+def last8pct(rows: list[dict[str, str]], warm_epochs: int) -> float:
+    """The run's Table 3 score, as ``ovde table --metric last8pct`` computes it."""
+    k = window_size(len(rows), "last8pct", 100, warm_epochs)
+    vals = [float(r["eval_return_mean"]) for r in rows[len(rows) - k:]]
+    vals = [v for v in vals if math.isfinite(v)]
+    return float(np.mean(vals)) if vals else math.nan
+
+
 def fmt(v: object) -> str:
     if isinstance(v, float):
         return "nan" if math.isnan(v) else f"{v:.4g}"
@@ -81,8 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rows = [run_row(r.parent) for r in runs]
     last = [f"{k}_last10pct" for k in LAST]
-    cols = ["algo", "seed", "epochs", "frg_train_epoch", *DIAG, *last, "visits_x_pos",
-            "visits_quadrant_1"]
+    cols = ["algo", "seed", "epochs", "last8pct_return", "frg_train_epoch", *DIAG, *last,
+            "visits_x_pos", "visits_quadrant_1"]
     with (args.study / "diagnostics.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()

@@ -93,6 +93,13 @@ def test_window_sizes():
     assert tables.window_size(12, "last8pct") == 1          # ceil(0.96) = 1
     assert tables.window_size(3000, "last8pct") == 100      # ceil(240), capped at 100
     assert tables.window_size(25, "last8pct") == 2          # ceil(2.0) = 2 exactly
+    # 8% of the training epochs (the paper's): 400 epochs, 100 of them warm-up -> 24
+    assert tables.window_size(400, "last8pct", warmup=100) == 24
+    assert tables.window_size(1350, "last8pct", warmup=100) == 100
+    assert tables.window_size(5, "last8pct", warmup=10) == 1        # all warm-up: at least 1
+    assert tables.window_size(400, "last100", warmup=100) == 100    # last100 ignores it
+    assert tables.warmup_epochs(10_000, 100) == 100
+    assert tables.warmup_epochs(1050, 100) == 10     # epoch 11 has updates: a training epoch
 
 
 def test_last100_average_spread_seeds_and_frg(sweep):
@@ -116,11 +123,12 @@ def test_last100_average_spread_seeds_and_frg(sweep):
     assert ovde_g.mean == pytest.approx(5.5)                 # (5 + 6) / 2
     assert (ovde_g.frg_epoch, ovde_g.frg) == (None, "120+")  # no seed reached it in 120
     pend = rows["Pendulum-v1", "dsac"]
-    # Not GridChaos: Table 3's last 8% by default: ceil(0.08 * 40) = 4 epochs, 37..40, mean
-    # epoch 38.5, so 38 + offset: 38 and 138; mean 88, std sqrt((50^2 + 50^2) / 1) = 70.711
+    # Not GridChaos: Table 3's last 8% by default, of the 30 epochs after the 10 warm-up ones
+    # (learning_starts 1000 / 100 steps): ceil(0.08 * 30) = 3 epochs, 38..40, values 37.5,
+    # 38.5, 39.5 + offset: 38.5 and 138.5; mean 88.5, std sqrt((50^2 + 50^2) / 1) = 70.711
     assert pend.metric == "last8pct"
-    assert pend.windows == (4, 4)
-    assert pend.scores == pytest.approx((38.0, 138.0))
+    assert pend.windows == (3, 3)
+    assert pend.scores == pytest.approx((38.5, 138.5))
     assert pend.spread == pytest.approx(math.sqrt(5000.0))
     assert pend.frg == ""                                    # Pendulum reports no goal
 
@@ -138,8 +146,9 @@ def test_metric_and_spread_options(sweep):
     rows = {(r.setting_label, r.algorithm): r
             for r in tables.results(study, metric="last8pct", spread_kind="sem")}
     dsac = rows["ovde/GridChaos-v0 noise=A", "dsac"]
-    # last 8% of 120 = 10 epochs, 111..120, mean epoch 115.5 -> 115, 125, 135
-    assert dsac.scores == pytest.approx((115.0, 125.0, 135.0))
+    # last 8% of the 110 epochs after the warm-up = ceil(8.8) = 9 epochs, 112..120, values
+    # 111.5..119.5, mean 115.5 -> 115.5, 125.5, 135.5
+    assert dsac.scores == pytest.approx((115.5, 125.5, 135.5))
     assert dsac.spread == pytest.approx(10.0 / math.sqrt(3.0))      # sem = 10 / sqrt(3)
     # --last 10 with last100: epochs 111..120 too
     rows = {(r.setting_label, r.algorithm): r
@@ -265,7 +274,7 @@ def test_table_command_writes_three_formats(sweep, tmp_path, capsys):
     assert "| ovde/GridChaos-v0 noise=A | dsac | last 100 | 100 | 80.00 | 10.00 | 3 | 25 |" in md
     # ovde_g: seeds 5 and 6, mean 5.5, std |6 - 5| / sqrt(2) = 0.71, no goal in 120 epochs
     assert "| ovde/GridChaos-v0 noise=A | ovde_g | last 100 | 100 | 5.50 | 0.71 | 2 | 120+ |" in md
-    assert "| Pendulum-v1 | dsac | last 8% (<= 100) | 4 | 88.00 | 70.71 | 2 |  |" in md
+    assert "| Pendulum-v1 | dsac | last 8% (<= 100) | 3 | 88.50 | 70.71 | 2 |  |" in md
     rows = list(csv.DictReader(io.StringIO((out / "results.csv").read_text())))
     by = {(r["setting"], r["algorithm"]): r for r in rows}
     d = by["ovde/GridChaos-v0 noise=A", "dsac"]
@@ -279,13 +288,13 @@ def test_table_command_writes_three_formats(sweep, tmp_path, capsys):
     assert float(g["return_spread"]) == pytest.approx(math.sqrt(0.5))
     assert (g["frg_epoch"], g["frg"]) == ("", "120+")
     p = by["Pendulum-v1", "dsac"]
-    assert (p["metric"], p["epochs_min"], p["frg"]) == ("last8pct", "4", "")
+    assert (p["metric"], p["epochs_min"], p["frg"]) == ("last8pct", "3", "")
     tex = (out / "results.tex").read_text()
     assert r"\begin{tabular}{lllrrrrr}" in tex and r"\end{table}" in tex
     assert (r"ovde/GridChaos-v0 noise=A & dsac & last 100 & 100 & 80.00 & 10.00 & 3 & 25 \\"
             in tex)
     assert r"ovde\_g & last 100" in tex and r"120+ \\" in tex
-    assert r"last 8\% ($\leq$ 100) & 4 & 88.00" in tex
+    assert r"last 8\% ($\leq$ 100) & 3 & 88.50" in tex
     iqm = list(csv.DictReader(io.StringIO((out / "iqm.csv").read_text())))
     # settings in case-insensitive sorted order ("ovde/..." < "Pendulum-v1"), algorithms in
     # the registry's (dsac before ovde_g)
@@ -379,6 +388,7 @@ def test_long_panel_titles_wrap_instead_of_running_into_the_next_panel():
 def test_sensitivity_axis_is_logarithmic_only_over_two_decades_of_positive_values():
     assert figures._log_axis([0.0005, 0.01, 0.05, 0.8])
     assert figures._log_axis([0.01, 1.0])
+    assert figures._log_axis([0.007, 0.7])                   # 99.999... in floating point
     assert not figures._log_axis([0.01, 0.5])                # 50x: linear
     assert not figures._log_axis([0.0, 0.01, 1.0])           # a zero: linear
     assert not figures._log_axis([])

@@ -175,6 +175,15 @@ def test_last_fraction_mean_is_last_8_percent_at_most_100():
     assert last_fraction_mean(vals) == 1949.5
 
 
+def test_the_8_percent_are_of_the_training_epochs_after_the_warm_up():
+    # Table 3's N-IDP: 100 warm-up + 300 training epochs; the paper's 8% of 300 = 24 epochs.
+    vals = [0.0] * 377 + [1.0] * 23
+    assert last_fraction_mean(vals, warmup=100) == pytest.approx(23 / 24)
+    assert last_fraction_mean(vals) == pytest.approx(23 / 32)     # 8% of all 400: 32 epochs
+    assert last_fraction_mean([0.0] * 1250 + [1.0] * 100, warmup=100) == 1.0  # 1250 -> 100
+    assert last_fraction_mean([5.0, 7.0], warmup=10) == 7.0      # all warm-up: the last one
+
+
 def test_tensorboard_events_and_clear_message_when_missing(tmp_path, capsys, monkeypatch):
     pytest.importorskip("tensorboard")
     run_dir = tmp_path / "tb_run"
@@ -229,6 +238,9 @@ def test_presets_are_data_with_the_paper_values():
     assert (m["steps_per_epoch"], m["buffer_size"]) == (1000, 1_000_000)
     n = load_preset("paper-noisy-mujoco")
     assert n["env_kwargs"]["horizon"] == n["steps_per_epoch"] == 100
+    for p in (m, n):   # 1250 training epochs after the warm-up, as paper-gridchaos
+        assert (p["total_steps"] - ref["learning_starts"]) // p["steps_per_epoch"] == 1250
+    assert (m["total_steps"], n["total_steps"]) == (1_260_000, 135_000)
 
 
 def test_cli_preset_then_flags_then_set():

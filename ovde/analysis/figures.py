@@ -223,7 +223,7 @@ def sensitivity(study: Study, key: str, metric: str | None = None, last: int = 1
 def _log_axis(xs: Sequence[float]) -> bool:
     """A log x axis for positive values that span two decades or more (Fig. 4c's explore
     steps 0.0005-0.8 would crowd at the left of a linear axis)."""
-    return bool(xs) and min(xs) > 0 and max(xs) / min(xs) >= 100
+    return bool(xs) and min(xs) > 0 and math.log10(max(xs) / min(xs)) >= 2 - 1e-9
 
 
 def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,

@@ -5,10 +5,11 @@ Pure functions of a ``Study`` (``ovde.analysis.collect``); the formatters return
 
 - Final return of one run (Tables 3, 5, 6): the mean of ``eval_return_mean`` over its last
   epochs. ``last100``: the last ``min(last, epochs)`` epochs (Tables 5 and 6, "average
-  return over last 100 epoch"). ``last8pct``: the last ``ceil(8% of the epochs)``, at most
-  ``last`` (Table 3, "last 8% epoch (or at most the last 100 epoch)"; the same window as
-  summary.json's ``last_8pct_eval_return``). Default: ``last100`` on GridChaos, ``last8pct``
-  on every other env. nan evaluations (``eval_episodes=0``) are skipped.
+  return over last 100 epoch"). ``last8pct``: the last ``ceil(8% of the training epochs)``
+  (those after the warm-up, ``learning_starts // steps_per_epoch`` epochs: the paper's
+  epochs), at most ``last`` (Table 3, "last 8% epoch (or at most the last 100 epoch)"; the
+  same window as summary.json's ``last_8pct_eval_return``). Default: ``last100`` on
+  GridChaos, ``last8pct`` on every other env. nan evaluations (``eval_episodes=0``) are skipped.
 - Spread across seeds of those per-seed values: ``std``, the sample standard deviation
   (ddof=1; one seed has none, shown blank); ``half-std``, half of it (what the paper's
   captions say, though its numbers look like a full one); ``sem``, std / sqrt(seeds).
@@ -57,20 +58,34 @@ def default_metric(env_id: str) -> str:
     return "last100" if "GridChaos" in env_id else "last8pct"
 
 
-def window_size(epochs: int, metric: str, last: int = 100) -> int:
-    """Epochs averaged: ``min(last, epochs)`` (``last100``) or ``ceil(0.08 * epochs)``, at
-    least 1, at most ``last`` (``last8pct``; integer arithmetic, so 1250 epochs give 100)."""
+def window_size(epochs: int, metric: str, last: int = 100, warmup: int = 0) -> int:
+    """Epochs averaged: ``min(last, epochs)`` (``last100``) or ``ceil(0.08 * (epochs -
+    warmup))``, at least 1, at most ``last`` (``last8pct``: 8% of the training epochs, the
+    paper's epochs; integer arithmetic, so 1250 training epochs give 100)."""
     check_choice("--metric", metric, METRICS)
     if epochs <= 0:
         return 0
     if metric == "last100":
         return min(last, epochs)
-    return max(1, min(last, -(-8 * epochs // 100)))
+    return min(epochs, max(1, min(last, -(-8 * max(0, epochs - warmup) // 100))))
+
+
+def warmup_epochs(learning_starts: int, steps_per_epoch: int) -> int:
+    """Epochs that end before the first update, ``learning_starts // steps_per_epoch``: the
+    warm-up, which rlkit collects before its epoch 0 and ovde counts as epochs
+    (docs/decisions.md)."""
+    return max(0, int(learning_starts) // max(1, int(steps_per_epoch)))
+
+
+def run_warmup_epochs(run: Run) -> int:
+    """A run's warm-up epochs, from its config."""
+    return warmup_epochs(int(run.config.get("learning_starts", 0)),
+                         int(run.config.get("steps_per_epoch", 1)))
 
 
 def final_return(run: Run, metric: str, last: int = 100) -> tuple[float, int]:
     """(mean evaluation return over the window, the window's epochs) of one run."""
-    k = window_size(run.epochs, metric, last)
+    k = window_size(run.epochs, metric, last, run_warmup_epochs(run))
     tail = run.metrics["eval_return_mean"][-k:]
     tail = tail[np.isfinite(tail)]
     return (float(tail.mean()) if tail.size else math.nan), k
@@ -300,7 +315,8 @@ def metric_text(metric: str, last: int = 100) -> str:
 def caption(spread_kind: str, last: int = 100) -> str:
     return (f"Average evaluation return of each seed over its last epochs (metric last "
             f"{last}: the last {last} epochs, or all if fewer; last 8%: the last "
-            f"ceil(8% of the epochs), at most {last}; column epochs: how many were averaged), "
+            f"ceil(8% of the epochs after the warm-up), at most {last}; column epochs: how many "
+            "were averaged), "
             f"mean over seeds ± {SPREAD_TEXT[spread_kind]}. FRG: the first epoch at which "
             "any seed's evaluation reached the goal; N+: none did in N epochs; blank: the env "
             "has no goal.")
