@@ -209,8 +209,8 @@ class Config:
     """Env steps at which a checkpoint is written and never deleted (listed in
     checkpoints/kept.json), so that ``ovde inspect RUN --checkpoint STEP`` can draw figures
     from that point of training (docs/inspect.md); each a multiple of ``steps_per_epoch`` (or
-    ``total_steps``), written at the end of that epoch. ``[124900]`` is "epoch 1249" of a
-    100-step-epoch run."""
+    ``total_steps``), written at the end of that epoch. ``[134900]`` is the paper's "epoch
+    1249" of a ``paper-gridchaos`` run (10,000 warm-up steps, then 100-step training epochs)."""
     visit_window: int = 1000
     """State-visit counts (envs with a 2-D position) are also kept per window of this many env
     steps, so that ``ovde inspect RUN --figure visits --from N --to M`` can draw any stretch

@@ -316,7 +316,7 @@ def _doc_example(heading: str, replacements: list[tuple[str, str]]) -> str:
 
 def test_docs_gridchaos_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     code = _doc_example("## Example: GridChaos", [
-        ("TOTAL_STEPS = 125_000", "TOTAL_STEPS = 300"),
+        ("TOTAL_STEPS = 126_000", "TOTAL_STEPS = 300"),
         ("learning_starts=1_000", "learning_starts=100"),
         ("batch_size=256", "batch_size=32"),
         ('"n_critics": 2}', '"n_critics": 2, "net_arch": [32, 32]}')])

@@ -14,10 +14,10 @@ FIGURES = ("actions", "uncertainty-map", "visits")
 _EPILOG = """\
 examples:
   ovde inspect runs/gc --figure actions                      # Fig. 3c at the newest checkpoint
-  ovde inspect runs/gc --figure actions --checkpoint 124900  # a kept checkpoint ("epoch 1249")
+  ovde inspect runs/gc --figure actions --checkpoint 134900  # a kept checkpoint ("epoch 1249")
   ovde inspect runs/gc --figure actions --state 0.2,-0.3 --actions "0,1;0.5,1"
   ovde inspect runs/gc --figure uncertainty-map              # Fig. 7d-f
-  ovde inspect runs/gc --figure visits --from 100000 --to 125000   # Fig. 7a-c
+  ovde inspect runs/gc --figure visits --from 100000 --to 135000   # Fig. 7a-c
 
 writes <figure>_step<N>.png, .pdf and .csv (visits: visits_<from>-<to>.*) into --out.
 Keep checkpoints at chosen steps while training: ovde train ... --set keep_checkpoints=[...].

@@ -17,7 +17,7 @@ examples:
   ovde plot runs/table5 --kind curves --smooth 20        # Figs. 4a-b, 8, 9, 11
   ovde plot runs/fig4c --kind sensitivity                # Figs. 4c, 10 (the key that varies)
   ovde plot runs/fig6 --kind runtime --out figures/      # Fig. 6
-  ovde plot runs/fig7 --kind visits --from 100000 --to 125000   # Fig. 7a-c
+  ovde plot runs/fig7 --kind visits --from 100000 --to 135000   # Fig. 7a-c
 
 writes <kind>.png and <kind>.pdf into --out (visits: also visits.csv). docs/experiments.md
 explains each figure, docs/inspect.md the visit heatmaps.
