@@ -565,15 +565,21 @@ def visits_csv(path: Path, panels: Sequence[tuple[str, np.ndarray]],
     return write_csv(path, ["ix", "iy", "x", "y", *(name for name, _ in panels)], rows)
 
 
+VISIT_COLUMNS = 5
+
+
 def plot_visits(panels: Sequence[tuple[str, np.ndarray]], extent: Sequence[float],
                 out_base: Path, title: str, env_unwrapped: Any = None,
                 walls: Sequence[Any] = (), goal: Any = None) -> list[Path]:
     """State-visit heatmaps side by side on one log colour scale (Fig. 7a-c), with the map's
-    walls and goal; PNG, PDF and CSV."""
-    fig = _figure((4.4 * len(panels) + 0.6, 4.3))
+    walls and goal, at most ``VISIT_COLUMNS`` to a row (a study's 20 runs in one row would be
+    unreadable); PNG, PDF and CSV."""
+    cols = min(VISIT_COLUMNS, len(panels))
+    rows = -(-len(panels) // cols)
+    fig = _figure((4.4 * cols + 0.6, 4.3 * rows))
     top = max(1.0, *(float(c.max()) for _, c in panels))
     for i, (name, counts) in enumerate(panels):
-        ax = fig.add_subplot(1, len(panels), i + 1)
+        ax = fig.add_subplot(rows, cols, i + 1)
         draw_heatmap(fig, ax, counts, extent, "visits", log=True, vmax=top)
         draw_map_features(ax, env_unwrapped, walls, goal)
         ax.set_title(f"{name} ({int(counts.sum())} steps)", fontsize=9)
