@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ovde.analysis.tables import warmup_epochs, window_size
+from ovde.analysis.tables import warmup_epochs
+from ovde.runs import last_fraction_mean
 
 DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm")
 LAST = ("sigma_aleatoric", "shift_norm")
@@ -48,7 +49,9 @@ def run_row(run: Path) -> dict[str, object]:
     warm_epochs = warmup_epochs(cfg["learning_starts"], cfg["steps_per_epoch"])
     out: dict[str, object] = {"algo": setting_of(run, cfg["algo"]), "seed": cfg["seed"],
                               "epochs": len(rows),
-                              "last8pct_return": last8pct(rows, warm_epochs),
+                              "last8pct_return": last_fraction_mean(  # Table 3's score
+                                  [float(r["eval_return_mean"]) for r in rows],
+                                  warmup=warm_epochs),
                               "frg_train_epoch": summary.get("frg_train_epoch")}
     for k in DIAG:
         vals = [float(r[k]) for r in rows[warm_epochs:] if k in r]
@@ -68,14 +71,6 @@ def run_row(run: Path) -> dict[str, object]:
     out["visits_x_pos"] = float(counts[half:, :].sum() / total)
     out["visits_quadrant_1"] = float(counts[half:, half:].sum() / total)
     return out
-
-
-def last8pct(rows: list[dict[str, str]], warm_epochs: int) -> float:
-    """The run's Table 3 score, as ``ovde table --metric last8pct`` computes it."""
-    k = window_size(len(rows), "last8pct", 100, warm_epochs)
-    vals = [float(r["eval_return_mean"]) for r in rows[len(rows) - k:]]
-    vals = [v for v in vals if math.isfinite(v)]
-    return float(np.mean(vals)) if vals else math.nan
 
 
 def fmt(v: object) -> str:
