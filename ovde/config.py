@@ -21,6 +21,9 @@ from typing import Any, Literal
 
 ZPi = Literal["gaussian", "quantile"]
 OVDGradient = Literal["paper", "pdf", "full"]
+VarFloor = Literal["relative", "absolute"]
+KForm = Literal["eq17", "eq15"]
+OVDStep = Literal["gradient", "trust_region"]
 
 
 class ConfigError(ValueError):
@@ -65,8 +68,28 @@ class OVDConfig:
     pdf factor), "full" (autograd of the whole Eq. 9 objective, Z^pi also a function of a)."""
     phi_min: float = 1e-6
     """Phi is clamped to at least this before log(Phi / C) (numerical guard)."""
-    var_eps: float = 1e-6
-    """Added to variances before a square root or a division (numerical guard)."""
+    var_eps: float = 1e-12
+    """The variance floor's coefficient: each variance of Eqs. 11-12 gets ``var_eps *
+    mean_ik Z_ik^2`` added before its square root (``var_floor = "relative"``), or ``var_eps``
+    itself ("absolute"); a numerical guard for identical critics."""
+    var_floor: VarFloor = "relative"
+    """"relative": the floor scales with the critics' second moment, so that the "pdf" and
+    "full" gradients and the trust-region step do not change when every return is scaled
+    (docs/explorers.md, "Scale"). "absolute": ovde 0.1's fixed floor (with var_eps = 1e-6,
+    a standard deviation of at least 1e-3 in return units, as studies 1-4 ran)."""
+    k_form: KForm = "eq17"
+    """With K > 1 z-bar samples: "eq17" takes m (and the pdf factor) once, at z-bar = mu_Zbar,
+    outside the average over samples, as Eq. 17 prints it; "eq15" takes m_k at each sample,
+    inside the average (the sample estimate of Eq. 15's expectation; ovde 0.1). K = 1: the
+    same."""
+    step: OVDStep = "gradient"
+    """How the direction becomes a shift: "gradient", mu_E = mu_T + explore_step * g (Eq. 17,
+    the paper's); "trust_region", mu_E = mu_T + trust_radius * Sigma_T g / ||g||_Sigma_T, a
+    shift of ``trust_radius`` policy stds along g whatever the size of g (OAC's step applied to
+    the OVD direction; ovde's own, not in the paper: docs/explorers.md)."""
+    trust_radius: float = 0.5
+    """The trust-region step's length in units of the policy's std (the shift's Sigma_T^-1
+    norm); used only with ``step = "trust_region"``."""
     compile: bool = False
     """torch.compile the explorer's "paper" / "pdf" step (with the learner's critic: the critic
     at one state, Eqs. 10-15 and the gradient) into one call: about half the explorer's cost
@@ -86,6 +109,13 @@ class OVDConfig:
         _check(self.k_samples >= 1, "ovd.k_samples", self.k_samples, "must be >= 1")
         _check(0 < self.phi_min < 1, "ovd.phi_min", self.phi_min, "must be in (0, 1)")
         _check(self.var_eps > 0, "ovd.var_eps", self.var_eps, "must be > 0")
+        _check(self.var_floor in ("relative", "absolute"), "ovd.var_floor", self.var_floor,
+               "must be 'relative' or 'absolute'")
+        _check(self.k_form in ("eq17", "eq15"), "ovd.k_form", self.k_form,
+               "must be 'eq17' or 'eq15'")
+        _check(self.step in ("gradient", "trust_region"), "ovd.step", self.step,
+               "must be 'gradient' or 'trust_region'")
+        _check(self.trust_radius >= 0, "ovd.trust_radius", self.trust_radius, "must be >= 0")
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,11 @@ Conventions fixed here (docs/explorers.md gives the reasons):
 * Variances are population variances (divide by E and by N, not E - 1 or N - 1). For E = 2 the
   epistemic standard deviation of one quantile is then |Z_i1 - Z_i2| / 2, the same convention
   as OAC's std over its two critics.
-* Standard deviations are ``sqrt(var + var_eps)``: smooth everywhere, >= sqrt(var_eps), and with
-  a finite gradient at var = 0 (identical critics, a scalar critic with N = 1).
+* Standard deviations are ``sqrt(var + floor)``: smooth everywhere and with a finite gradient
+  at var = 0 (identical critics, a scalar critic with N = 1). The floor is relative by default,
+  ``var_eps * mean_ik Z_ik^2`` (``variance_floor``), so that scaling every quantile by c scales
+  every standard deviation by c and leaves the "pdf" and "full" shifts unchanged; ovde 0.1's
+  absolute floor ``var_eps`` is ``var_floor="absolute"`` (docs/explorers.md, "Scale").
 * The quantile Z^pi (Eq. 14) has a piecewise-linear CDF through (z_(i), tau_i), tau_i =
   (2i - 1) / (2N), extended linearly to 0 and 1 half a spacing outside the end atoms.
 * The Eq. 9 objective is returned without its constant factor 1 / C, so that its derivative
@@ -40,16 +43,42 @@ class Moments(NamedTuple):
     """[B] Eq. 12: sqrt(var_i mean_k Z_ik + var_eps)."""
 
 
-def quantile_moments(quantiles: Tensor, var_eps: float) -> Moments:
+VAR_FLOORS = ("relative", "absolute")
+
+
+def variance_floor(quantiles: Tensor, var_eps: float, var_floor: str = "relative") -> Tensor:
+    """[B] the amount added to each variance of ``quantile_moments`` before its square root.
+
+    * "relative": var_eps * mean_ik Z_ik^2 + tiny, with the second moment detached (the floor is
+      a constant of every gradient) and tiny = ``torch.finfo(dtype).tiny`` so that all-zero
+      quantiles still give a finite gradient. Scaling every Z_ik by c scales it by c^2 (up to
+      tiny), so every standard deviation scales by c: the floor has no scale of its own.
+    * "absolute": var_eps, in squared return units (ovde 0.1). At var_eps = 1e-6 it is a floor
+      of 1e-3 on every standard deviation, as large as GridChaos's epistemic spread before the
+      first reward (docs/explorers.md, "Scale").
+
+    Args:
+        quantiles: [B, E, N]. var_eps: > 0. var_floor: "relative" or "absolute".
+    """
+    if var_floor == "relative":
+        second_moment = quantiles.detach().square().mean(dim=(1, 2))
+        return second_moment * var_eps + torch.finfo(quantiles.dtype).tiny
+    if var_floor == "absolute":
+        return torch.full(quantiles.shape[:1], var_eps, dtype=quantiles.dtype,
+                          device=quantiles.device)
+    raise ValueError(f"var_floor={var_floor!r}: must be one of {', '.join(VAR_FLOORS)}")
+
+
+def quantile_moments(quantiles: Tensor, var_eps: float, var_floor: str = "relative") -> Moments:
     """Eqs. 11-12: mu, sigma_epistemic and sigma_aleatoric of an ensemble of quantile critics.
 
     mu = mean_i mean_k Z_ik;  sigma_epi^2 = mean_i var_k Z_ik;  sigma_ale^2 = var_i mean_k Z_ik,
     with population variances (1/E over critics k, 1/N over quantiles i) and standard
-    deviations sqrt(var + var_eps).
+    deviations sqrt(var + floor), floor = ``variance_floor(quantiles, var_eps, var_floor)``.
 
     Args:
         quantiles: [B, E, N] quantile values Z_ik (k the critic, i the quantile).
-        var_eps: > 0, added to each variance before the square root.
+        var_eps: > 0, the floor's coefficient. var_floor: "relative" (default) or "absolute".
 
     Returns:
         Moments(mu [B], sigma_epistemic [B], sigma_aleatoric [B]).
@@ -60,7 +89,8 @@ def quantile_moments(quantiles: Tensor, var_eps: float) -> Moments:
     mu = mean_over_critics.mean(dim=-1)
     var_epi = quantiles.var(dim=1, correction=0).mean(dim=-1)
     var_ale = mean_over_critics.var(dim=-1, correction=0)
-    return Moments(mu, torch.sqrt(var_epi + var_eps), torch.sqrt(var_ale + var_eps))
+    floor = variance_floor(quantiles, var_eps, var_floor)
+    return Moments(mu, torch.sqrt(var_epi + floor), torch.sqrt(var_ale + floor))
 
 
 # -- Eqs. 10-11: the optimistic value distribution Z-bar ---------------------------------------
@@ -138,7 +168,8 @@ def _segment_masses(n: int, dtype: torch.dtype, device: torch.device) -> Tensor:
         return _build_segment_masses(n, dtype, device)
 
 
-def _quantile_cdf_knots(atoms: Tensor, min_spacing: float) -> tuple[Tensor, Tensor, Tensor]:
+def _quantile_cdf_knots(atoms: Tensor,
+                        min_spacing: float | Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """Left knots [B, N+1], widths [B, N+1] and masses [N+1] of the piecewise-linear CDF."""
     n = atoms.shape[-1]
     z = torch.sort(atoms, dim=-1).values  # differentiable: the gradient follows the permutation
@@ -148,14 +179,18 @@ def _quantile_cdf_knots(atoms: Tensor, min_spacing: float) -> tuple[Tensor, Tens
     else:
         lo_gap = hi_gap = torch.zeros_like(z)
     knots = torch.cat([z[:, :1] - 0.5 * lo_gap, z, z[:, -1:] + 0.5 * hi_gap], dim=-1)  # [B, N+2]
-    widths = (knots[:, 1:] - knots[:, :-1]).clamp_min(min_spacing)
+    widths = knots[:, 1:] - knots[:, :-1]
+    if isinstance(min_spacing, Tensor):  # [B]: one floor per state
+        widths = torch.maximum(widths, min_spacing.unsqueeze(-1))
+    else:
+        widths = widths.clamp_min(min_spacing)
     # CDF values at the knots: 0, tau_1, ..., tau_N, 1 with tau_i = (2i - 1) / (2N); the mass of
     # each segment is their difference: 1/(2N), 1/N, ..., 1/N, 1/(2N).
     masses = _build_segment_masses if torch.compiler.is_compiling() else _segment_masses
     return knots[:, :-1], widths, masses(n, atoms.dtype, atoms.device)
 
 
-def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
+def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float | Tensor) -> Tensor:
     """Phi of the quantile Z^pi (Eq. 14) made continuous: piecewise-linear interpolation.
 
     With sorted atoms z_(1) <= ... <= z_(N) and tau_i = (2i - 1) / (2N), Phi(z_(i)) = tau_i and
@@ -171,7 +206,7 @@ def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
     over the N + 1 segments j with left knot l_j, width w_j and mass 1/N (1/(2N) at the ends).
 
     Args:
-        x: [B, K] points. atoms: [B, N] (any order). min_spacing: > 0.
+        x: [B, K] points. atoms: [B, N] (any order). min_spacing: > 0, a float or [B].
 
     Returns:
         [B, K] values in [0, 1] (up to float rounding of the summed masses, ~1e-7 in float32).
@@ -179,7 +214,7 @@ def quantile_cdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
     return quantile_cdf_pdf(x, atoms, min_spacing, pdf=False)[0]
 
 
-def quantile_pdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
+def quantile_pdf(x: Tensor, atoms: Tensor, min_spacing: float | Tensor) -> Tensor:
     """The slope of ``quantile_cdf`` in x: mass_j / w_j on the segment j that holds x, 0 outside
     the support. Shapes as ``quantile_cdf``: x [B, K], atoms [B, N] -> [B, K]."""
     pdf = quantile_cdf_pdf(x, atoms, min_spacing)[1]
@@ -187,7 +222,7 @@ def quantile_pdf(x: Tensor, atoms: Tensor, min_spacing: float) -> Tensor:
     return pdf
 
 
-def quantile_cdf_pdf(x: Tensor, atoms: Tensor, min_spacing: float,
+def quantile_cdf_pdf(x: Tensor, atoms: Tensor, min_spacing: float | Tensor,
                      pdf: bool = True) -> tuple[Tensor, Tensor | None]:
     """(``quantile_cdf``, ``quantile_pdf``) from one computation of the knots (the sort, the
     cat and the [B, K, N+1] offsets are shared; the same kernels, so the same numbers as the
@@ -240,65 +275,122 @@ class OVDTerms(NamedTuple):
     """[B, K] Eq. 15."""
     objective: Tensor
     """[B, K] Eq. 9 without 1 / C."""
+    pdf_at_mean: Tensor
+    """[B, 1] phi_{Z^pi} at z_bar = mu_Zbar (the same as ``pdf`` when K = 1)."""
+    m_at_mean: Tensor
+    """[B, 1] m of Eq. 17, at z_bar = mu_Zbar (the same as ``m`` when K = 1)."""
 
 
 def ovd_terms(quantiles: Tensor, noise: Tensor | None, *, beta: float, c: float,
               z_pi: str = "gaussian", pessimistic: bool = True, phi_min: float = 1e-6,
-              var_eps: float = 1e-6) -> OVDTerms:
+              var_eps: float = 1e-12, var_floor: str = "relative") -> OVDTerms:
     """Algorithm 1, lines 2-3 and the pieces of line 4, at one action per state.
 
     Args:
         quantiles: [B, E, N] the critics' quantiles at the action.
         noise: [B, K] standard-normal draws for K > 1 z-bar samples, or None for K = 1.
-        beta, c, z_pi, pessimistic, phi_min, var_eps: as in ``OVDConfig``. The quantile CDF's
-            minimum segment width is sqrt(var_eps), the same floor as the standard deviations.
+        beta, c, z_pi, pessimistic, phi_min, var_eps, var_floor: as in ``OVDConfig``. The
+            quantile CDF's minimum segment width is the square root of the variance floor
+            (``variance_floor``), the same floor as the standard deviations'.
 
     Returns:
         OVDTerms; everything is differentiable w.r.t. ``quantiles``.
     """
-    mom = quantile_moments(quantiles, var_eps)
-    z_bar = z_bar_samples(optimistic_mean(mom.mu, mom.sigma_epistemic, beta),
-                          mom.sigma_aleatoric, noise)
+    mom = quantile_moments(quantiles, var_eps, var_floor)
+    mu_zbar = optimistic_mean(mom.mu, mom.sigma_epistemic, beta)
+    z_bar = z_bar_samples(mu_zbar, mom.sigma_aleatoric, noise)
+    at = z_bar if noise is None else torch.cat([mu_zbar.unsqueeze(-1), z_bar], dim=-1)
     if z_pi == "gaussian":
         mean = gaussian_zpi_mean(mom.mu, mom.sigma_epistemic, beta, pessimistic).unsqueeze(-1)
         std = mom.sigma_aleatoric.unsqueeze(-1)
-        phi, pdf = gaussian_cdf(z_bar, mean, std), gaussian_pdf(z_bar, mean, std)
+        phi, pdf = gaussian_cdf(at, mean, std), gaussian_pdf(at, mean, std)
     elif z_pi == "quantile":
         atoms = quantile_zpi_atoms(quantiles, pessimistic)
-        spacing = math.sqrt(var_eps)
-        phi, pdf = quantile_cdf_pdf(z_bar, atoms, spacing)  # type: ignore[assignment]
+        spacing: float | Tensor
+        if var_floor == "absolute":
+            spacing = math.sqrt(var_eps)
+        else:
+            spacing = torch.sqrt(variance_floor(quantiles, var_eps, var_floor))
+        phi, pdf = quantile_cdf_pdf(at, atoms, spacing)  # type: ignore[assignment]
     else:
         raise ValueError(f"z_pi={z_pi!r}: must be 'gaussian' or 'quantile'")
-    return OVDTerms(mom.mu, mom.sigma_epistemic, mom.sigma_aleatoric, z_bar, phi, pdf,
-                    exploration_multiplier(phi, c, phi_min),
-                    exploration_objective(phi, c, phi_min))
+    m = exploration_multiplier(phi, c, phi_min)
+    if noise is None:
+        return OVDTerms(mom.mu, mom.sigma_epistemic, mom.sigma_aleatoric, z_bar, phi, pdf, m,
+                        exploration_objective(phi, c, phi_min), pdf, m)
+    phi_k = phi[:, 1:]
+    return OVDTerms(mom.mu, mom.sigma_epistemic, mom.sigma_aleatoric, z_bar, phi_k,
+                    pdf[:, 1:], m[:, 1:], exploration_objective(phi_k, c, phi_min),
+                    pdf[:, :1], m[:, :1])
 
 
-def ovd_surrogate(terms: OVDTerms, ovd_gradient: str) -> Tensor:
+K_FORMS = ("eq17", "eq15")
+
+
+def ovd_surrogate(terms: OVDTerms, ovd_gradient: str, k_form: str = "eq17") -> Tensor:
     """[B] a scalar per state whose gradient w.r.t. the action is the mean-shift direction g.
 
-    * "paper" (Eq. 15/17): mean_k stop_grad(m_k) * z_bar_k, so g = mean_k m_k dz_bar_k/da.
-      For K = 1 this is exactly Eq. 17; for K > 1 m sits inside the expectation (Eq. 15).
-    * "pdf" (Eqs. 22-23): mean_k stop_grad(pdf_k * m_k) * z_bar_k, so g = mean_k m-hat_k
-      dz_bar_k/da with Z^pi held fixed.
-    * "full": mean_k of the Eq. 9 objective Phi_{Z^pi(a)}(z_bar_k(a)) log(Phi / C); its
-      gradient also flows through Z^pi's dependence on the action.
+    * "paper" (Eq. 17): stop_grad(m) * mean_k z_bar_k with m at z_bar = mu_Zbar, outside the
+      average, as Eq. 17 prints it (``k_form="eq17"``); ``k_form="eq15"`` keeps m_k inside,
+      mean_k stop_grad(m_k) z_bar_k, the sample estimate of Eq. 15's expectation (ovde 0.1's
+      form). For K = 1 the two are the same.
+    * "pdf" (Eqs. 22-23): the same with the weight pdf * m (Z^pi held fixed).
+    * "full": mean_k of the Eq. 9 objective Phi_{Z^pi(a)}(z_bar_k(a)) log(Phi / C) (the sample
+      estimate of Eq. 21); its gradient also flows through Z^pi's dependence on the action.
+      ``k_form`` does not apply.
     """
     if ovd_gradient == "full":
         return terms.objective.mean(dim=-1)
     if ovd_gradient in ("paper", "pdf"):
-        return (surrogate_weights(terms, ovd_gradient) * terms.z_bar).mean(dim=-1)
+        return (surrogate_weights(terms, ovd_gradient, k_form) * terms.z_bar).mean(dim=-1)
     raise ValueError(f"ovd_gradient={ovd_gradient!r}: must be 'paper', 'pdf' or 'full'")
 
 
-def surrogate_weights(terms: OVDTerms, ovd_gradient: str) -> Tensor:
-    """[B, K] the factor held constant in front of z_bar_k by the "paper" (m_k) and "pdf"
-    (pdf_k * m_k) surrogates of ``ovd_surrogate``; detached."""
+def surrogate_weights(terms: OVDTerms, ovd_gradient: str, k_form: str = "eq17") -> Tensor:
+    """[B, K] the factor held constant in front of z_bar_k by the "paper" (m) and "pdf"
+    (pdf * m) surrogates of ``ovd_surrogate``; detached. ``k_form="eq17"``: one weight per
+    state, at z_bar = mu_Zbar, repeated over k; "eq15": the weight at each sample."""
+    if k_form == "eq17":
+        m, pdf = terms.m_at_mean, terms.pdf_at_mean
+    elif k_form == "eq15":
+        m, pdf = terms.m, terms.pdf
+    else:
+        raise ValueError(f"k_form={k_form!r}: must be one of {', '.join(K_FORMS)}")
     if ovd_gradient == "paper":
-        return terms.m.detach()
-    if ovd_gradient == "pdf":
-        return (terms.pdf * terms.m).detach()
-    raise ValueError(f"ovd_gradient={ovd_gradient!r}: only 'paper' and 'pdf' hold a weight fixed")
+        w = m
+    elif ovd_gradient == "pdf":
+        w = pdf * m
+    else:
+        raise ValueError(
+            f"ovd_gradient={ovd_gradient!r}: only 'paper' and 'pdf' hold a weight fixed")
+    return w.detach().expand_as(terms.z_bar)
+
+
+def trust_region_shift(grad: Tensor, std: Tensor, radius: float) -> Tensor:
+    """[B, A] the shift of length ``radius`` in the policy's Sigma_T^-1 metric along ``grad``:
+    radius * Sigma g / sqrt(g^T Sigma g), Sigma = diag(std^2); 0 where g = 0.
+
+    The maximiser of g^T d subject to d^T Sigma^-1 d <= radius^2, the linearised trust-region
+    step that OAC derives for its own direction (Ciosek et al. 2019, with radius = sqrt(2
+    delta)); here applied to the OVD direction. Not in the OVD-Explorer paper (ovde's
+    ``ovd.step = "trust_region"``, docs/explorers.md). It depends on g only through its
+    direction, so it has no scale: ||shift / std||_2 = radius whenever g != 0.
+
+    Args:
+        grad: [B, A]. std: [B, A] the policy's pre-tanh std (> 0). radius: >= 0.
+    """
+    if grad.shape != std.shape:
+        raise ValueError(f"grad and std must match; got {tuple(grad.shape)}, {tuple(std.shape)}")
+    sigma = std * std
+    norm = torch.sqrt((grad * grad * sigma).sum(dim=-1, keepdim=True))
+    safe = torch.where(norm > 0, norm, torch.ones_like(norm))
+    return torch.where(norm > 0, radius * sigma * grad / safe, torch.zeros_like(grad))
+
+
+def shift_in_std(shift: Tensor, std: Tensor) -> Tensor:
+    """[B] ||shift / std||_2, the shift's length in units of the policy's std (its Sigma_T^-1
+    norm). Shapes: shift, std [B, A]."""
+    return (shift / std).norm(dim=-1)
 
 
 def z_bar_cotangent(quantiles: Tensor, terms: OVDTerms, noise: Tensor | None, beta: float,

@@ -97,8 +97,9 @@ def test_identical_critics_give_zero_epistemic_and_finite_mean(z_pi, mode, pessi
     cfg = OVDConfig(z_pi=z_pi, ovd_gradient=mode, pessimistic=pessimistic, k_samples=k)
     out = ovd_explorer.behaviour_mean(obs, mu, std, critic, cfg, action_scale=SCALE,
                                       action_bias=BIAS, generator=torch.Generator().manual_seed(0))
-    torch.testing.assert_close(out.diagnostics["sigma_epistemic"],
-                               torch.full((3,), math.sqrt(cfg.var_eps), dtype=F64))
+    with torch.no_grad():
+        floor = ovd.variance_floor(critic(obs, squash(mu, SCALE, BIAS)), cfg.var_eps)
+    torch.testing.assert_close(out.diagnostics["sigma_epistemic"], torch.sqrt(floor))
     assert torch.isfinite(out.mean).all()
     assert set(out.diagnostics) == set(ovd_explorer.DIAGNOSTICS)
     assert all(v.shape == (3,) for v in out.diagnostics.values())
@@ -153,15 +154,21 @@ def test_ovd_shift_matches_finite_differences(z_pi, mode, k):
         else:
             atoms = ovd.quantile_zpi_atoms(critic(obs, squash(mu, SCALE, BIAS)))
 
-            def frozen_cdf(z):
-                return ovd.quantile_cdf(z, atoms, math.sqrt(cfg.var_eps))
+            spacing = torch.sqrt(ovd.variance_floor(critic(obs, squash(mu, SCALE, BIAS)),
+                                                    cfg.var_eps))
 
-        if mode == "paper":  # m frozen at mu_T, times z_bar(u)    (Eq. 15/17)
+            def frozen_cdf(z):
+                return ovd.quantile_cdf(z, atoms, spacing)
+
+        if mode == "paper":  # m frozen at mu_T and at z_bar = mu_Zbar, times z_bar(u) (Eq. 17)
             def scalar(u):
-                return (t0.m * terms_at(u).z_bar).mean(-1)
-        elif mode == "pdf":  # m frozen, times Phi_{Z^pi(mu_T)}(z_bar(u)): its slope is the pdf
-            def scalar(u):
+                return (t0.m_at_mean * terms_at(u).z_bar).mean(-1)
+        elif mode == "pdf" and k == 1:  # m frozen, times Phi_{Z^pi(mu_T)}(z_bar(u)): its slope
+            def scalar(u):                # is the pdf (Eqs. 22-23)
                 return (t0.m * frozen_cdf(terms_at(u).z_bar)).mean(-1)
+        elif mode == "pdf":  # K > 1, Eq. 17's form: pdf * m frozen at mu_Zbar, outside the mean
+            def scalar(u):
+                return (t0.pdf_at_mean * t0.m_at_mean * terms_at(u).z_bar).mean(-1)
         else:  # the whole Eq. 9 objective, Z^pi a function of u too
             def scalar(u):
                 return ovd.exploration_objective(terms_at(u).phi, cfg.c, cfg.phi_min).mean(-1)
@@ -255,12 +262,28 @@ def test_table1b_paper_and_pdf_gradients_ignore_aleatoric_for_k1(z_pi, mode):
     assert abs(_shift_at_centre(CASE_B, OVDConfig(z_pi=z_pi, ovd_gradient=mode))) < 1e-10
 
 
-def test_table1b_paper_gradient_with_samples_prefers_more_aleatoric():
-    # K > 1, "paper": g = sigma_ale'(u) * mean_k m(z_k) eps_k and E[m(z) eps] > 0 because m
-    # grows with z (Stein's lemma), so the shift goes toward *larger* sigma_ale (a2, u < 0).
-    # Pinned so the behaviour stays visible (docs/explorers.md, "gradient modes").
-    cfg = OVDConfig(ovd_gradient="paper", k_samples=512)
-    assert _shift_at_centre(CASE_B, cfg) < 0
+def test_table1b_paper_gradient_with_samples_prefers_more_aleatoric_in_eq15_form():
+    # K > 1, "paper" with m inside the average (k_form="eq15"): g = sigma_ale'(u) * mean_k
+    # m(z_k) eps_k and E[m(z) eps] > 0 because m grows with z (Stein's lemma), so the shift goes
+    # toward *larger* sigma_ale (a2, u < 0). Pinned so the behaviour stays visible
+    # (docs/explorers.md, "gradient modes").
+    cfg = OVDConfig(ovd_gradient="paper", k_samples=512, k_form="eq15")
+    eq15 = _shift_at_centre(CASE_B, cfg)
+    assert eq15 < 0
+    # Eq. 17 as printed (m once, at mu_Zbar, outside the average): g = m * (dmu_Zbar/du +
+    # sigma_ale'(u) * mean_k eps_k), and dmu_Zbar/du = 0 in case (b), so the shift is linear in
+    # the draw's mean: shift / mean_k eps_k is the same for every seed. In the eq15 form it is
+    # not (m_k eps_k is correlated), which is the Stein term above.
+    ratios, ratios15 = [], []
+    for seed in (0, 1, 2):
+        noise = torch.randn((1, 512), generator=torch.Generator().manual_seed(seed), dtype=F64)
+        eq17 = _shift_at_centre(CASE_B, OVDConfig(ovd_gradient="paper", k_samples=512),
+                                seed=seed)
+        ratios.append(eq17 / noise.mean().item())
+        ratios15.append(_shift_at_centre(CASE_B, cfg, seed=seed) / noise.mean().item())
+    assert ratios[0] != 0
+    assert ratios == pytest.approx([ratios[0]] * 3, rel=1e-9)
+    assert ratios15 != pytest.approx([ratios15[0]] * 3, rel=1e-2)
 
 
 # -- determinism, shapes, configs, gradient isolation -------------------------------------------
@@ -394,3 +417,111 @@ def test_paper_shift_scales_with_the_returns(z_pi):
                                          cfg).mean - mu
     torch.testing.assert_close(scaled, 100.0 * base, rtol=1e-6, atol=1e-12)
     assert base.abs().max() > 0
+
+
+# -- scale: docs/explorers.md, "Scale" ------------------------------------------------------------
+SCALES = (1e-4, 1e-2, 1.0, 1e2, 1e4)
+
+
+def _shift(cfg: OVDConfig, scale: float, k: int = 1) -> torch.Tensor:
+    obs, mu, std = _inputs()
+    inner = SmoothCritic(4, 2)
+
+    def critic(o, a):  # every quantile times the scale: the same task in other return units
+        return scale * inner(o, a)
+
+    out = ovd_explorer.behaviour_mean(obs, mu, std, critic, cfg, action_scale=SCALE,
+                                      action_bias=BIAS,
+                                      generator=torch.Generator().manual_seed(3))
+    return out.mean - mu
+
+
+@pytest.mark.parametrize("k", [1, 4])
+@pytest.mark.parametrize("z_pi,mode", [m for m in MODES if m[1] != "paper"])
+def test_pdf_and_full_shifts_do_not_depend_on_the_return_scale(z_pi, mode, k):
+    cfg = OVDConfig(beta=0.5, z_pi=z_pi, ovd_gradient=mode, k_samples=k)
+    ref = _shift(cfg, 1.0, k)
+    assert ref.abs().max() > 1e-4, "the check must not be trivially zero"
+    for scale in SCALES:
+        torch.testing.assert_close(_shift(cfg, scale, k), ref, rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("z_pi,mode", MODES)
+def test_trust_region_step_does_not_depend_on_the_return_scale(z_pi, mode):
+    cfg = OVDConfig(beta=0.5, z_pi=z_pi, ovd_gradient=mode, step="trust_region",
+                    trust_radius=0.3)
+    ref = _shift(cfg, 1.0)
+    for scale in SCALES:
+        torch.testing.assert_close(_shift(cfg, scale), ref, rtol=1e-6, atol=1e-12)
+
+
+def test_paper_shift_is_proportional_to_the_return_scale():
+    # Eq. 17 as printed: m is dimensionless and dz_bar/du carries the return's units.
+    cfg = OVDConfig(beta=0.5)
+    ref = _shift(cfg, 1.0)
+    for scale in SCALES:
+        torch.testing.assert_close(_shift(cfg, scale), scale * ref, rtol=1e-6, atol=1e-14)
+
+
+def test_absolute_floor_is_not_scale_free():
+    # ovde 0.1's floor (var_eps = 1e-6 in return units) dominates the spreads of small returns:
+    # the "pdf" shift at scale 1e-4 then differs from that at scale 1 (what the relative floor
+    # fixes; studies 1-4 ran with it).
+    cfg = OVDConfig(beta=0.5, ovd_gradient="pdf", var_floor="absolute", var_eps=1e-6)
+    small, ref = _shift(cfg, 1e-4), _shift(cfg, 1.0)
+    assert (small - ref).abs().max() > 0.1 * ref.abs().max()
+
+
+@pytest.mark.parametrize("mode", ["paper", "pdf", "full"])
+def test_trust_region_shift_has_the_radius_in_std_units_along_sigma_g(mode):
+    obs, mu, std = _inputs()
+    critic = SmoothCritic(4, 2)
+    grad_cfg = OVDConfig(beta=0.5, ovd_gradient=mode, explore_step=1.0)
+    g = ovd_explorer.behaviour_mean(obs, mu, std, critic, grad_cfg).mean - mu  # alpha = 1: g
+    cfg = OVDConfig(beta=0.5, ovd_gradient=mode, step="trust_region", trust_radius=0.3)
+    out = ovd_explorer.behaviour_mean(obs, mu, std, critic, cfg)
+    shift = out.mean - mu
+    torch.testing.assert_close((shift / std).norm(dim=-1), torch.full((3,), 0.3, dtype=F64))
+    # parallel to Sigma g: shift_j / (std_j^2 g_j) is one positive number per state
+    ratio = shift / (std * std * g)
+    torch.testing.assert_close(ratio, ratio[:, :1].expand_as(ratio))
+    assert torch.all(ratio > 0)
+    torch.testing.assert_close(out.diagnostics["shift_std"], torch.full((3,), 0.3, dtype=F64))
+    torch.testing.assert_close(out.diagnostics["frac_shift_over_0p1_std"], torch.ones(3, dtype=F64))
+
+
+def test_trust_region_shift_limiting_cases():
+    std = torch.tensor([[1.0, 2.0], [0.5, 0.5]], dtype=F64)
+    grad = torch.tensor([[0.0, 0.0], [3.0, -4.0]], dtype=F64)
+    shift = ovd.trust_region_shift(grad, std, 0.5)
+    # g = 0: no shift (and no NaN). Row 2 by hand: Sigma g = 0.25 * (3, -4) = (0.75, -1);
+    # ||g||_Sigma = sqrt(0.25 * 9 + 0.25 * 16) = 2.5; shift = 0.5 * (0.75, -1) / 2.5.
+    torch.testing.assert_close(shift, torch.tensor([[0.0, 0.0], [0.15, -0.2]], dtype=F64))
+    torch.testing.assert_close(ovd.shift_in_std(shift, std), torch.tensor([0.0, 0.5], dtype=F64))
+    assert torch.equal(ovd.trust_region_shift(grad, std, 0.0), torch.zeros_like(grad))
+
+
+def test_trust_radius_zero_returns_mu_t_without_calling_the_critic():
+    obs, mu, std = _inputs()
+
+    def critic(o, a):
+        raise AssertionError("the critic must not be called when trust_radius == 0")
+
+    cfg = OVDConfig(step="trust_region", trust_radius=0.0)
+    assert torch.equal(ovd_explorer.behaviour_mean(obs, mu, std, critic, cfg).mean, mu)
+
+
+def test_shift_diagnostics_in_std_units():
+    obs, mu, std = _inputs()
+    critic = SmoothCritic(4, 2)
+    for cfg in (OVDConfig(beta=0.5, explore_step=1e-3), OVDConfig(beta=0.5, explore_step=10.0)):
+        out = ovd_explorer.behaviour_mean(obs, mu, std, critic, cfg)
+        in_std = ((out.mean - mu) / std).norm(dim=-1)
+        torch.testing.assert_close(out.diagnostics["shift_std"], in_std)
+        torch.testing.assert_close(out.diagnostics["frac_shift_over_0p1_std"],
+                                   (in_std > 0.1).to(F64))
+    out = oac_explorer.behaviour_mean(obs, mu, std, critic, OACConfig())
+    # DOAC's shift has Sigma^-1 norm sqrt(2 delta) = 6.86 (up to OAC's eps)
+    torch.testing.assert_close(out.diagnostics["shift_std"],
+                               torch.full((3,), math.sqrt(2 * 23.53), dtype=F64), rtol=1e-4,
+                               atol=0)

@@ -29,10 +29,16 @@ def test_quantile_moments_hand_computed():
     # population var over quantiles of [1, 1, 3, 5] around 2.5:
     #   (2.25 + 2.25 + 0.25 + 6.25) / 4 = 11 / 4 = 2.75 = sigma_ale^2                (Eq. 12)
     q = torch.tensor([[[0.0, 1.0, 2.0, 3.0], [2.0, 1.0, 4.0, 7.0]]], dtype=F64)
-    mu, s_epi, s_ale = ovd.quantile_moments(q, var_eps=EPS)
+    mu, s_epi, s_ale = ovd.quantile_moments(q, var_eps=EPS, var_floor="absolute")
     torch.testing.assert_close(mu, t(2.5))
     torch.testing.assert_close(s_epi, t(math.sqrt(1.5 + EPS)))
     torch.testing.assert_close(s_ale, t(math.sqrt(2.75 + EPS)))
+    # The relative floor (default): var_eps times the second moment mean_ik Z_ik^2 =
+    # (0 + 1 + 4 + 9 + 4 + 1 + 16 + 49) / 8 = 84 / 8 = 10.5.
+    rel = 1e-3
+    _, s_epi, s_ale = ovd.quantile_moments(q, var_eps=rel)
+    torch.testing.assert_close(s_epi, t(math.sqrt(1.5 + 10.5 * rel)))
+    torch.testing.assert_close(s_ale, t(math.sqrt(2.75 + 10.5 * rel)))
     # Eq. 14 atoms: min over critics [0, 1, 2, 3]; the "mean" variant (E.8): [1, 1, 3, 5].
     torch.testing.assert_close(ovd.quantile_zpi_atoms(q, True), t(0, 1, 2, 3).unsqueeze(0))
     torch.testing.assert_close(ovd.quantile_zpi_atoms(q, False), t(1, 1, 3, 5).unsqueeze(0))
@@ -51,9 +57,21 @@ def test_optimistic_and_pessimistic_means():
 
 
 def test_identical_critics_have_zero_epistemic_up_to_the_guard():
-    q = torch.randn(5, 1, 7, dtype=F64).expand(5, 3, 7)
-    _, s_epi, _ = ovd.quantile_moments(q, var_eps=EPS)
+    q = torch.randn(5, 1, 7, dtype=F64, generator=torch.Generator().manual_seed(0))
+    q = q.expand(5, 3, 7)
+    _, s_epi, _ = ovd.quantile_moments(q, var_eps=EPS, var_floor="absolute")
     torch.testing.assert_close(s_epi, torch.full((5,), math.sqrt(EPS), dtype=F64))
+    _, s_epi, _ = ovd.quantile_moments(q, var_eps=EPS)  # relative: sqrt(EPS * mean Z^2)
+    torch.testing.assert_close(s_epi, torch.sqrt(EPS * q.square().mean(dim=(1, 2))))
+
+
+def test_relative_floor_is_finite_on_all_zero_quantiles():
+    # The tiny absolute part keeps the square root's gradient finite where Z = 0 everywhere.
+    q = torch.zeros(2, 2, 5, dtype=F64, requires_grad=True)
+    _, s_epi, s_ale = ovd.quantile_moments(q, var_eps=EPS)
+    assert torch.all(s_epi > 0) and torch.all(s_ale > 0)
+    (g,) = torch.autograd.grad((s_epi + s_ale).sum(), q)
+    assert torch.isfinite(g).all()
 
 
 def test_moments_reject_wrong_rank():

@@ -71,6 +71,16 @@ def grad_wrt(out: Tensor, u: Tensor, cotangent: Tensor | None = None) -> Tensor:
     return torch.zeros_like(u) if g is None else g
 
 
+def shift_diagnostics(shift: Tensor, std: Tensor) -> dict[str, Tensor]:
+    """The shift's size per state, [B] each: shift_norm ||shift||_2 (pre-tanh units),
+    shift_std ||shift / std||_2 (policy stds) and frac_shift_over_0p1_std (1.0 where shift_std
+    > 0.1: the epoch's mean is the share of behaviour actions shifted by more than a tenth of
+    the policy's std). Shared by OVD and DOAC."""
+    in_std = (shift / std).norm(dim=-1)
+    return {"shift_norm": shift.norm(dim=-1), "shift_std": in_std,
+            "frac_shift_over_0p1_std": (in_std > 0.1).to(shift.dtype)}
+
+
 def squash(pre_tanh: Tensor, action_scale: float | Tensor = 1.0,
            action_bias: float | Tensor = 0.0) -> Tensor:
     """The action the critic sees: tanh(u) * scale + bias."""

@@ -18,12 +18,13 @@ from ovde.explorers.base import (
     check_policy_inputs,
     check_quantiles,
     grad_wrt,
+    shift_diagnostics,
     squash,
 )
 from ovde.oac_math import oac_shift, oac_upper_bound
 from ovde.registry import register_explorer
 
-DIAGNOSTICS = ("sigma_epistemic", "shift_norm")
+DIAGNOSTICS = ("sigma_epistemic", "shift_norm", "shift_std", "frac_shift_over_0p1_std")
 """Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
 
 
@@ -44,7 +45,8 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
 
     Returns:
         ExploreOutput with mean [B, A] (detached) and diagnostics sigma_epistemic (std over
-        the critics' expected values) and shift_norm (||mu_E - mu_T||_2), each [B]. With
+        the critics' expected values), shift_norm (||mu_E - mu_T||_2), shift_std and
+        frac_shift_over_0p1_std (``explorers.base.shift_diagnostics``), each [B]. With
         delta == 0 the critic is not called, mean is exactly mu_T and diagnostics is empty.
     """
     config.validate()
@@ -59,10 +61,11 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
         check_quantiles(quantiles, obs.shape[0])
         q_ub, sigma_q = oac_upper_bound(quantiles, config.beta_ub)
         g = grad_wrt(q_ub.sum(), u)
-        shift = oac_shift(g, std.detach().to(u.dtype), config.delta)
+        std_t = std.detach().to(u.dtype)
+        shift = oac_shift(g, std_t, config.delta)
         mean = u.detach() + shift
     return ExploreOutput(mean=mean, diagnostics={"sigma_epistemic": sigma_q.detach(),
-                                                 "shift_norm": shift.norm(dim=-1)})
+                                                 **shift_diagnostics(mean - u.detach(), std_t)})
 
 
 class OACExplorer(ActionShiftExplorer):

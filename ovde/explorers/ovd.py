@@ -1,9 +1,11 @@
 """OVD-Explorer (Algorithm 1, Eqs. 10-17): shift the behaviour mean along the gradient of
 the exploration objective of Eq. 9, evaluated at the target policy's mean.
 
-The math lives in ``ovde/ovd.py``; this module evaluates the critic once at the squashed mean,
-takes one ``torch.autograd.grad`` with respect to the pre-tanh mean only, and returns
-mu_E = mu_T + explore_step * g (Eq. 17). Sigma_E = Sigma_T (Eq. 16) is the caller's: sample
+The math lives in ``ovde/ovd_math.py``; this module evaluates the critic once at the squashed
+mean, takes one gradient with respect to the pre-tanh mean only, and returns
+mu_E = mu_T + explore_step * g (Eq. 17; ``ovd.step = "gradient"``) or mu_T plus a shift of
+length ``trust_radius`` policy stds along g (``ovd.step = "trust_region"``, ovde's own step,
+not the paper's). Sigma_E = Sigma_T (Eq. 16) is the caller's: sample
 ``tanh(mu_E + std * eps) * action_scale + action_bias``.
 """
 
@@ -22,13 +24,21 @@ from ovde.explorers.base import (
     check_policy_inputs,
     check_quantiles,
     grad_wrt,
+    shift_diagnostics,
     squash,
 )
 from ovde.nets import mlp_forward_keep_relu, mlp_input_vjp
-from ovde.ovd_math import ovd_surrogate, ovd_terms, surrogate_weights, z_bar_cotangent
+from ovde.ovd_math import (
+    ovd_surrogate,
+    ovd_terms,
+    surrogate_weights,
+    trust_region_shift,
+    z_bar_cotangent,
+)
 from ovde.registry import register_explorer
 
-DIAGNOSTICS = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "shift_norm")
+DIAGNOSTICS = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "shift_norm", "shift_std",
+               "frac_shift_over_0p1_std")
 """Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
 
 
@@ -40,11 +50,15 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
 
     The critic is evaluated at a = tanh(u) * action_scale + action_bias with u the pre-tanh
     mean mu_T; the gradient is taken w.r.t. u (through the tanh and the scaling), and
-    mu_E = u + explore_step * (1/K) sum_k g_k with g_k chosen by ``config.ovd_gradient``:
+    g = (1/K) sum_k g_k with g_k chosen by ``config.ovd_gradient``:
 
-    * "paper": m_k * d z_bar_k / du (Eq. 15; Eq. 17 for K = 1), m_k held constant;
-    * "pdf": phi_{Z^pi}(z_bar_k) * m_k * d z_bar_k / du (Eqs. 22-23), Z^pi held fixed;
-    * "full": d/du [Phi_{Z^pi(u)}(z_bar_k(u)) log(Phi / C)], everything a function of u.
+    * "paper": m * d z_bar_k / du (Eq. 17: m at z_bar = mu_Zbar, outside the average;
+      ``k_form = "eq15"`` takes m_k at each sample instead), m held constant;
+    * "pdf": phi_{Z^pi}(z_bar) * m * d z_bar_k / du (Eqs. 22-23), Z^pi held fixed;
+    * "full": d/du [Phi_{Z^pi(u)}(z_bar_k(u)) log(Phi / C)], everything a function of u;
+
+    and mu_E = u + explore_step * g (``step = "gradient"``, Eq. 17) or
+    u + ``ovd_math.trust_region_shift(g, std, trust_radius)`` (``step = "trust_region"``).
 
     K = 1: z_bar = mu_Zbar (Section 3.3). K > 1: z_bar_k = mu_Zbar + sigma_ale * eps_k with
     eps = torch.randn((B, K), generator=generator, dtype=u.dtype, device=generator.device).
@@ -53,7 +67,8 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
     the per-state gradients come from one autograd.grad of a sum over states.
 
     Args:
-        obs: [B, O]. pre_tanh_mean: [B, A] mu_T. std: [B, A] sigma_T (only shape-checked here).
+        obs: [B, O]. pre_tanh_mean: [B, A] mu_T. std: [B, A] sigma_T: the trust-region step's
+            metric and the unit of the ``shift_std`` diagnostic.
         critic: any ``(obs [B, O], action [B, A]) -> quantiles [B, E, N]``.
         config: an OVDConfig (validated here).
         action_scale, action_bias: floats or [A] tensors mapping tanh's (-1, 1) to the actions.
@@ -61,9 +76,11 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
 
     Returns:
         ExploreOutput with mean [B, A] (detached) and diagnostics sigma_epistemic,
-        sigma_aleatoric, phi, m (these two averaged over the K samples) and shift_norm
-        (||mu_E - mu_T||_2), each [B] and detached. With explore_step == 0 the critic is not
-        called, mean is exactly mu_T and diagnostics is empty.
+        sigma_aleatoric, phi, m (these two averaged over the K samples), shift_norm
+        (||mu_E - mu_T||_2), shift_std (||(mu_E - mu_T) / std||_2) and
+        frac_shift_over_0p1_std (1 where shift_std > 0.1, else 0), each [B] and detached.
+        With a zero step (explore_step, or trust_radius for the trust-region step) the critic
+        is not called, mean is exactly mu_T and diagnostics is empty.
 
     Raises:
         ValueError: wrong shapes (printed), or k_samples > 1 without a generator.
@@ -72,7 +89,8 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
     config.validate()
     check_policy_inputs(obs, pre_tanh_mean, std)
     mu_t = pre_tanh_mean.detach()
-    if config.explore_step == 0:
+    trust_region = config.step == "trust_region"
+    if (config.trust_radius if trust_region else config.explore_step) == 0:
         return ExploreOutput(mean=mu_t, diagnostics={})
     if config.k_samples > 1 and generator is None:
         raise ValueError(f"ovd.k_samples={config.k_samples} needs an explicit torch.Generator")
@@ -93,7 +111,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
         if config.ovd_gradient == "full":
             terms = ovd_terms(quantiles, noise, beta=config.beta, c=config.c, z_pi=config.z_pi,
                               pessimistic=config.pessimistic, phi_min=config.phi_min,
-                              var_eps=config.var_eps)
+                              var_eps=config.var_eps, var_floor=config.var_floor)
             g = grad_wrt(ovd_surrogate(terms, "full").sum(), u)
             diag = (terms.sigma_epistemic.detach(), terms.sigma_aleatoric.detach(),
                     terms.phi.detach().mean(dim=-1), terms.m.detach().mean(dim=-1))
@@ -103,7 +121,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
             g, *rest = _compiled("fused_surrogate_step", fused_surrogate_step)(
                 obs_in, u, n_members, params, noise, action_scale, action_bias,
                 config.beta, config.c, config.z_pi, config.pessimistic, config.phi_min,
-                config.var_eps, config.ovd_gradient)
+                config.var_eps, config.ovd_gradient, config.var_floor, config.k_form)
             diag = tuple(rest)
         else:
             # "paper" / "pdf": the terms need no graph; one backward through the critic with
@@ -112,24 +130,29 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
                        else surrogate_math)
             cot, *rest = math_fn(quantiles.detach(), noise, config.beta, config.c, config.z_pi,
                                  config.pessimistic, config.phi_min, config.var_eps,
-                                 config.ovd_gradient)
+                                 config.ovd_gradient, config.var_floor, config.k_form)
             g = grad_wrt(quantiles, u, cot)
             diag = tuple(rest)
-        mean = u.detach() + config.explore_step * g
+        std_t = std.detach().to(u.dtype)
+        if trust_region:
+            shift = trust_region_shift(g, std_t, config.trust_radius)
+        else:
+            shift = config.explore_step * g
+        mean = u.detach() + shift
     diagnostics = dict(zip(DIAGNOSTICS[:4], diag, strict=True))
-    diagnostics["shift_norm"] = (mean - u.detach()).norm(dim=-1)
+    diagnostics.update(shift_diagnostics(mean - u.detach(), std_t))
     return ExploreOutput(mean=mean, diagnostics=diagnostics)
 
 
 def surrogate_math(q: Tensor, noise: Tensor | None, beta: float, c: float, z_pi: str,
-                   pessimistic: bool, phi_min: float, var_eps: float,
-                   ovd_gradient: str) -> tuple[Tensor, ...]:
+                   pessimistic: bool, phi_min: float, var_eps: float, ovd_gradient: str,
+                   var_floor: str = "relative", k_form: str = "eq17") -> tuple[Tensor, ...]:
     """The per-step math of the "paper" / "pdf" gradients on quantiles q [B, E, N] (no graph):
     (d surrogate / dq [B, E, N], sigma_epistemic, sigma_aleatoric, mean_k Phi, mean_k m),
     the last four [B]. ``OVDConfig.compile`` runs it through ``torch.compile``."""
     terms = ovd_terms(q, noise, beta=beta, c=c, z_pi=z_pi, pessimistic=pessimistic,
-                      phi_min=phi_min, var_eps=var_eps)
-    cot = z_bar_cotangent(q, terms, noise, beta, surrogate_weights(terms, ovd_gradient))
+                      phi_min=phi_min, var_eps=var_eps, var_floor=var_floor)
+    cot = z_bar_cotangent(q, terms, noise, beta, surrogate_weights(terms, ovd_gradient, k_form))
     return (cot, terms.sigma_epistemic, terms.sigma_aleatoric, terms.phi.mean(dim=-1),
             terms.m.mean(dim=-1))
 
@@ -138,7 +161,8 @@ def fused_surrogate_step(obs: Tensor, u: Tensor, n_members: int, params: list[Te
                          noise: Tensor | None, action_scale: float | Tensor,
                          action_bias: float | Tensor, beta: float, c: float, z_pi: str,
                          pessimistic: bool, phi_min: float, var_eps: float,
-                         ovd_gradient: str) -> tuple[Tensor, ...]:
+                         ovd_gradient: str, var_floor: str = "relative",
+                         k_form: str = "eq17") -> tuple[Tensor, ...]:
     """The "paper" / "pdf" step for an ensemble-MLP critic without autograd: the critic at
     tanh(u) * scale + bias (``nets.mlp_forward_keep_relu``), ``surrogate_math``, the
     cotangent back through the critic (``nets.mlp_input_vjp``) and through the squashing,
@@ -150,7 +174,7 @@ def fused_surrogate_step(obs: Tensor, u: Tensor, n_members: int, params: list[Te
     x = torch.cat([obs, t * action_scale + action_bias], dim=-1)
     out, relu_outputs = mlp_forward_keep_relu(x, n_members, params)
     cot, *rest = surrogate_math(out.transpose(0, 1), noise, beta, c, z_pi, pessimistic,
-                                phi_min, var_eps, ovd_gradient)
+                                phi_min, var_eps, ovd_gradient, var_floor, k_form)
     gx = mlp_input_vjp(cot.transpose(0, 1), params[:len(params) // 2], relu_outputs)
     g = gx[:, obs.shape[1]:] * action_scale * (1.0 - t * t)
     return (g, *rest)
