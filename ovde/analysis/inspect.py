@@ -110,7 +110,8 @@ def action_values(critic: CriticFn, obs: Tensor, actions: Tensor, ovd: OVDConfig
         if noise is not None:
             noise = noise.to(q.dtype).expand(q.shape[0], -1)
         t = ovd_terms(q, noise, beta=ovd.beta, c=ovd.c, z_pi=ovd.z_pi,
-                      pessimistic=ovd.pessimistic, phi_min=ovd.phi_min, var_eps=ovd.var_eps)
+                      pessimistic=ovd.pessimistic, phi_min=ovd.phi_min, var_eps=ovd.var_eps,
+                      var_floor=ovd.var_floor)
         q_ub, sigma_q = oac_upper_bound(q, oac.beta_ub)
     out = {"q_mean": t.mu, "sigma_epistemic": t.sigma_epistemic,
            "sigma_aleatoric": t.sigma_aleatoric, "phi": t.phi.mean(dim=-1),
