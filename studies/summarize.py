@@ -31,8 +31,9 @@ import yaml
 from ovde.analysis.tables import warmup_epochs
 from ovde.runs import last_fraction_mean
 
-DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm")
-LAST = ("sigma_aleatoric", "shift_norm")
+DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm",
+        "shift_std", "frac_shift_over_0p1_std")
+LAST = ("sigma_aleatoric", "shift_norm", "shift_std")
 
 
 def setting_of(run: Path, algo: str) -> str:
