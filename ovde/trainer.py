@@ -493,9 +493,20 @@ def _callback_state(state: dict[str, Any]) -> dict[str, Any]:
     return {}
 
 
+OVD_KEYS_BEFORE_SCALE_FREE = {"var_floor": "absolute", "k_form": "eq15"}
+"""What a checkpoint's ``ovd`` section means where it lacks these keys: it was written before
+they existed, when the variance floor was absolute and m sat inside the K-sample average
+(docs/explorers.md, "Scale"), so a resumed run goes on as it ran."""
+
+
 def checkpoint_config(state: dict[str, Any]) -> Config:
-    """The config a checkpoint (``Trainer.state_dict``) was written with."""
-    return Config.from_dict(json.loads(state["config"]))
+    """The config a checkpoint (``Trainer.state_dict``) was written with (keys it predates
+    read as ``OVD_KEYS_BEFORE_SCALE_FREE``)."""
+    raw = json.loads(state["config"])
+    if isinstance(raw.get("ovd"), dict):
+        for key, value in OVD_KEYS_BEFORE_SCALE_FREE.items():
+            raw["ovd"].setdefault(key, value)
+    return Config.from_dict(raw)
 
 
 def _diagnostics(diag: dict[str, Tensor]) -> dict[str, Tensor]:

@@ -206,3 +206,23 @@ def test_temperature_first_uses_the_new_alpha_in_the_same_update(monkeypatch):
     assert used == before and after != before  # read before its step
     before, used, after = seen["first"]
     assert used == after and after != before  # stepped first, the new value used
+
+
+def test_a_checkpoint_from_before_the_scale_free_numerics_resumes_with_its_own():
+    # A checkpoint's config that lacks ovd.var_floor / ovd.k_form was written by ovde 0.1,
+    # whose floor was absolute and whose m sat inside the K-sample average: resuming it must
+    # go on with those (docs/explorers.md, "Scale"), not with today's defaults.
+    import json
+
+    from ovde import Config
+    from ovde.trainer import checkpoint_config
+
+    raw = Config(algo="ovde_g").to_dict()
+    for key in ("var_floor", "k_form", "step", "trust_radius"):
+        del raw["ovd"][key]
+    raw["ovd"]["var_eps"] = 1e-6
+    old = checkpoint_config({"config": json.dumps(raw)})
+    assert (old.ovd.var_floor, old.ovd.k_form, old.ovd.var_eps) == ("absolute", "eq15", 1e-6)
+    assert old.ovd.step == "gradient"
+    new = checkpoint_config({"config": json.dumps(Config(algo="ovde_g").to_dict())})
+    assert (new.ovd.var_floor, new.ovd.k_form) == ("relative", "eq17")
