@@ -525,3 +525,24 @@ def test_shift_diagnostics_in_std_units():
     torch.testing.assert_close(out.diagnostics["shift_std"],
                                torch.full((3,), math.sqrt(2 * 23.53), dtype=F64), rtol=1e-4,
                                atol=0)
+
+
+def test_metrics_csv_has_the_shift_in_std_units(tmp_path):
+    # A tiny run with the trust-region step: every behaviour action after the warm-up is shifted
+    # by exactly trust_radius policy stds, so the epochs' shift_std is 0.3 and every action
+    # counts in frac_shift_over_0p1_std; the warm-up epoch has neither (nan).
+    import csv
+
+    import ovde
+    from ovde import Config
+
+    cfg = Config(algo="ovde_g", env_id="ovde/GridChaos-v0", total_steps=300, steps_per_epoch=100,
+                 learning_starts=100, batch_size=32, hidden_sizes=(16, 16), n_quantiles=4,
+                 eval_episodes=1, torch_threads=1,
+                 ovd=OVDConfig(step="trust_region", trust_radius=0.3))
+    ovde.train(cfg, tmp_path / "run")
+    with (tmp_path / "run" / "metrics.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [float(r["shift_std"]) for r in rows[1:]] == pytest.approx([0.3, 0.3], rel=1e-5)
+    assert [float(r["frac_shift_over_0p1_std"]) for r in rows[1:]] == [1.0, 1.0]
+    assert math.isnan(float(rows[0]["shift_std"]))
