@@ -14,7 +14,9 @@ with the gate the centre of the goal chamber's floor opening, (gate_x, chamber_f
 run and half of the map (x < 0, where the agent starts, and x >= 0): the share of the
 states, the mean shift in policy stds (``ovde.ovd_math.shift_in_std``), the share of states
 whose shift moves the agent towards the gate (towards > 0; 0.5 would be no preference) and
-the mean of ``towards`` in map units. Algorithms without a mean shift (dsac) are skipped.
+the mean of ``towards`` in map units, and the mean change of the move's length
+``|move(tanh(mu_E))| - |move(tanh(mu_T))|`` (map units; a shift can point away from the gate
+by shortening a move that points to it). Algorithms without a mean shift (dsac) are skipped.
 Writes STUDY/shift_direction.md and .csv. A pure function of the checkpoints.
 """
 
@@ -35,7 +37,7 @@ from ovde.explorers import ovd as ovd_explorer
 from ovde.ovd_math import shift_in_std
 from ovde.registry import get_algorithm
 
-COLS = ("share", "shift_std", "share_towards_gate", "towards_gate")
+COLS = ("share", "shift_std", "share_towards_gate", "towards_gate", "d_distance")
 
 
 def _move(action: torch.Tensor, max_move: float) -> torch.Tensor:
@@ -56,7 +58,8 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     n = int(replay["size"])
     obs_all = replay["obs"][:n].to(torch.float32)
     gen = torch.Generator().manual_seed(0)
-    parts: dict[str, list[torch.Tensor]] = {"x": [], "shift_std": [], "towards": []}
+    parts: dict[str, list[torch.Tensor]] = {"x": [], "shift_std": [], "towards": [],
+                                            "d_distance": []}
     for i in range(0, n, 4096):
         obs = obs_all[i:i + 4096]
         with torch.no_grad():
@@ -66,14 +69,16 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
                                               generator=gen)
         else:
             out = oac_explorer.behaviour_mean(obs, mean, std, run.critic, run.config.oac)
-        d = (_move(torch.tanh(out.mean), env.max_move)
-             - _move(torch.tanh(mean), env.max_move)).to(torch.float64)
+        move_e = _move(torch.tanh(out.mean), env.max_move).to(torch.float64)
+        move_t = _move(torch.tanh(mean), env.max_move).to(torch.float64)
+        d = move_e - move_t
         pos = obs[:, :2].to(torch.float64)
         to_gate = gate - pos
         unit = to_gate / to_gate.norm(dim=-1, keepdim=True).clamp_min(1e-12)
         parts["x"].append(pos[:, 0])
         parts["shift_std"].append(shift_in_std(out.mean - mean, std).to(torch.float64))
         parts["towards"].append((d * unit).sum(dim=-1))
+        parts["d_distance"].append(move_e.norm(dim=-1) - move_t.norm(dim=-1))
     cat = {k: torch.cat(v).numpy() for k, v in parts.items()}
     rows = []
     for half, mask in (("x < 0", cat["x"] < 0), ("x >= 0", cat["x"] >= 0)):
@@ -85,6 +90,7 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
             row["shift_std"] = float(cat["shift_std"][mask].mean())
             row["share_towards_gate"] = float((cat["towards"][mask] > 0).mean())
             row["towards_gate"] = float(cat["towards"][mask].mean())
+            row["d_distance"] = float(cat["d_distance"][mask].mean())
         else:
             row.update({k: math.nan for k in COLS[1:]})
         rows.append(row)
@@ -101,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("study", type=Path)
     args = p.parse_args(argv)
-    runs = sorted(s.parent for s in (args.study / "runs").glob("*/summary.json")
+    runs = sorted(s.parent for s in args.study.rglob("runs/*/summary.json")  # nested sweeps too
                   if (s.parent / "checkpoints" / "latest.json").exists())
     rows = [r for run in runs for r in run_rows(run)]
     if not rows:
@@ -115,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     lines = ["Per run and half of the map, at the run's last checkpoint over its replay states: "
              "the shift in policy stds, the share of states whose behaviour move is shifted "
              "towards the goal chamber's gate (0.5: no preference) and the mean component of "
-             "the shift's move towards the gate (map units). Made by "
+             "the shift's move towards the gate and the mean change of the move's length (map "
+             "units). Made by "
              "`studies/shift_direction.py` from the runs' checkpoints.", "",
              "| run | half | " + " | ".join(COLS) + " |", "|---|---|" + "---|" * len(COLS)]
     for r in rows:

@@ -1,8 +1,7 @@
 description: >-
   Reading study 3 (docs/reproduction.md, "Which reading"), confound of the "full" arm with init
   rlkit (explore step 25, gridchaos_short_full_rlkit.yaml): ovde 0.1's absolute variance floor
-  (var_eps 1e-6) instead of the relative one, with the tuned and with a fixed entropy
-  coefficient of 0.01; GridChaos S, the paper-gridchaos preset, 20,000 steps, seed 0.
+  (var_eps 1e-6) instead of the relative one, with the tuned entropy coefficient; GridChaos S, the paper-gridchaos preset, 20,000 steps, seed 0.
 preset: paper-gridchaos
 algos: [ovde_g]
 envs: [ovde/GridChaos-v0]
@@ -13,5 +12,5 @@ grid:  # one-value axes name the setting in the run ids
   init: [rlkit]
   ovd.var_floor: [absolute]
   ovd.var_eps: [1.0e-6]
-  entropy_coef: [auto, 0.01]
+  entropy_coef: [auto]
 budget: 20000

@@ -7,7 +7,7 @@ description: >-
 preset: paper-gridchaos
 algos: [ovde_g]
 envs: [ovde/GridChaos-v0]
-seeds: 0-2
+seeds: 0-1
 grid:  # one-value axes name the setting in the run ids
   ovd.ovd_gradient: [pdf]
   ovd.explore_step: [0.5]

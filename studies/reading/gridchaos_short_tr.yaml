@@ -10,7 +10,7 @@ description: >-
 preset: paper-gridchaos
 algos: [ovde_g]
 envs: [ovde/GridChaos-v0]
-seeds: 0-2
+seeds: 0-1
 grid:  # one-value axes name the setting in the run ids
   ovd.step: [trust_region]
   ovd.trust_radius: [0.5]
