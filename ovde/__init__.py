@@ -29,10 +29,13 @@ _LAZY = {
     "RunResult": ("ovde.runs", "RunResult"),
     "Trainer": ("ovde.trainer", "Trainer"),
     "Callback": ("ovde.callbacks", "Callback"),
+    "load": ("ovde.agent", "load"),
+    "Agent": ("ovde.agent", "Agent"),
 }
 """Public names whose modules import torch: loaded by ``__getattr__`` on first use."""
 
 if TYPE_CHECKING:
+    from ovde.agent import Agent, load
     from ovde.callbacks import Callback
     from ovde.runs import RunResult, train
     from ovde.trainer import Trainer
@@ -51,6 +54,7 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "ALGORITHMS",
+    "Agent",
     "AlgorithmSpec",
     "Callback",
     "Config",
@@ -66,6 +70,7 @@ __all__ = [
     "Trainer",
     "__version__",
     "get_algorithm",
+    "load",
     "register_algorithm",
     "register_explorer",
     "register_learner",
