@@ -165,17 +165,22 @@ class Agent:
 
     def evaluate(self, episodes: int = 10, seed: int = 0,
                  env_kwargs: Mapping[str, Any] | None = None, deterministic: bool = True,
-                 video: str | Path | None = None, progress: bool = False) -> EvalResult:
+                 video: str | Path | None = None, video_episodes: int | None = None,
+                 progress: bool = False) -> EvalResult:
         """Play ``episodes`` episodes with ``predict(obs, deterministic=deterministic)``.
 
         The env is reset with ``seed`` before the first episode and unseeded after (as the
         Trainer's evaluation env: same seed, same episodes). ``video``: an ``.mp4`` or
-        ``.gif`` path; every episode is recorded, one frame after each env step (so the frame
-        count equals the sum of the lengths), at the env's ``render_fps``. ConfigError (one
-        line) if the env cannot render here. ``progress``: a bar over the episodes on stderr.
+        ``.gif`` path; the first ``video_episodes`` episodes (default: all) are recorded, one
+        frame after each env step (so the frame count equals the sum of their lengths), at the
+        env's ``render_fps``. ConfigError (one line) if the env cannot render here.
+        ``progress``: a bar over the episodes on stderr.
         """
         if episodes < 1:
             raise ConfigError(f"episodes={episodes}: must be >= 1")
+        if video_episodes is not None and video_episodes < 1:
+            raise ConfigError(f"video_episodes={video_episodes}: must be >= 1")
+        recorded = episodes if video_episodes is None else min(video_episodes, episodes)
         writer, path = None, None
         if video is not None:
             path = Path(video)
@@ -203,7 +208,7 @@ class Agent:
                     total += float(r)
                     length += 1
                     done = bool(term or trunc)
-                    if writer is not None:
+                    if writer is not None and i < recorded:
                         writer.append_data(_frame(env, self.env_id))
                 returns.append(total)
                 lengths.append(length)
@@ -338,3 +343,73 @@ def load(run_dir: str | Path, checkpoint: int | None = None, seed: int = 0) -> A
     return Agent(config, learner, explorer, step=int(meta["env_steps"]),
                  epoch=int(meta["epoch"]), run_dir=path, checkpoint=ck_path,
                  observation_space=obs_space, action_space=act_space, seed=seed)
+
+
+# -- export ----------------------------------------------------------------------------------
+EXPORT_FORMATS: tuple[str, ...] = ("torchscript", "onnx")
+
+
+class DeterministicPolicy(torch.nn.Module):
+    """obs [B, O] float32 -> the deterministic action [B, A] in the env's units (float32):
+    low + (tanh(mu_T(obs)) + 1) / 2 * (high - low), the scaling done in float64 as in
+    ``Agent.predict``, so the exported file's actions are ``predict``'s."""
+
+    def __init__(self, actor: torch.nn.Module, low: np.ndarray, span: np.ndarray) -> None:
+        super().__init__()
+        import copy
+
+        self.actor = copy.deepcopy(actor).requires_grad_(False)
+        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float64))
+        self.register_buffer("span", torch.as_tensor(span, dtype=torch.float64))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        mean, _ = self.actor(obs)
+        a = torch.tanh(mean).to(torch.float64)
+        return (self.low + (a + 1.0) * 0.5 * self.span).to(torch.float32)
+
+
+def export(agent: Agent, out: str | Path, fmt: str = "torchscript") -> Path:
+    """Write ``agent``'s deterministic policy (``DeterministicPolicy``) as a file that loads
+    without ovde: ``torchscript`` (``torch.jit.load(out)(obs)``) or ``onnx`` (onnxruntime,
+    input ``obs`` [B, O] float32, output ``action`` [B, A]; needs the ``export`` extra). The
+    batch size is free. ConfigError (one line) for an unknown format or a missing package."""
+    if fmt not in EXPORT_FORMATS:
+        raise ConfigError(f"--format {fmt!r}: must be one of {', '.join(EXPORT_FORMATS)}")
+    if agent.action_space.dtype != np.float32:
+        raise ConfigError(f"{agent.env_id}: export writes float32 actions; the env's action "
+                          f"space is {agent.action_space.dtype}")
+    path = Path(out)
+    if path.is_dir():
+        raise ConfigError(f"--out {path}: is a directory; give a file name")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    policy = DeterministicPolicy(agent.learner.actor, agent.action_low, agent.action_span).eval()
+    example = torch.zeros((2, agent.obs_dim), dtype=torch.float32)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the tracer's notes on the actor's shape checks
+        if fmt == "torchscript":
+            with torch.no_grad():
+                traced = torch.jit.trace(policy, example, check_trace=False)
+            traced.save(str(path))
+            return path
+        try:
+            import onnx  # noqa: F401
+            import onnxscript  # noqa: F401
+        except ImportError:
+            raise ConfigError("--format onnx needs onnx and onnxscript: pip install "
+                              "'ovde[export]'") from None
+        import logging
+
+        quiet = logging.getLogger("torch.onnx")  # "torchvision is not installed" notes
+        level = quiet.level
+        quiet.setLevel(logging.ERROR)
+        try:
+            batch = torch.export.Dim("batch", min=1)
+            program = torch.onnx.export(policy, (example,), input_names=["obs"],
+                                        output_names=["action"], dynamo=True,
+                                        dynamic_shapes={"obs": {0: batch}}, verbose=False)
+        finally:
+            quiet.setLevel(level)
+        if program is None:  # pragma: no cover - dynamo=True always returns a program
+            raise ConfigError("--format onnx: torch.onnx.export returned no program")
+        program.save(str(path))
+    return path

@@ -19,7 +19,7 @@ from ovde.config import ConfigError
 EXIT_BAD_INPUT = 2
 EXIT_NONFINITE = 3
 
-COMMANDS: tuple[str, ...] = ("train", "sweep", "table", "plot", "inspect")
+COMMANDS: tuple[str, ...] = ("train", "sweep", "table", "plot", "inspect", "eval", "export")
 """The subcommands, each the module ``ovde.commands.<name>``."""
 
 
