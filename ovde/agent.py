@@ -222,10 +222,19 @@ class Agent:
                 bar.close()
             if writer is not None:
                 writer.close()
-            env.close()
+            _close_quietly(env)
         return EvalResult(np.array(returns, dtype=np.float64), np.array(lengths, dtype=np.int64),
                           np.array(reached, dtype=bool) if len(reached) == episodes else None,
                           path)
+
+
+def _close_quietly(env: Any) -> None:
+    """``env.close()``; a renderer that failed to start may fail again closing (Gymnasium's
+    MuJoCo viewer without a GL context): the error already raised is the one to report."""
+    try:
+        env.close()
+    except Exception:  # noqa: BLE001
+        pass
 
 
 def _video_writer(path: Path, fps: float) -> Any:
@@ -253,8 +262,8 @@ def _frame(env: Any, env_id: str) -> np.ndarray:
         frame = env.render()
     except Exception as exc:  # noqa: BLE001 - GL contexts fail in many ways
         text = " ".join(str(exc).split())[:200] or type(exc).__name__
-        hint = ("; MuJoCo renders offscreen with MUJOCO_GL=egl (a GPU) or MUJOCO_GL=osmesa "
-                "(the CPU), if installed") if "mujoco" in type(env.unwrapped).__module__.lower() \
+        hint = ("; MuJoCo renders offscreen with MUJOCO_GL=egl or MUJOCO_GL=osmesa, which "
+                "need libEGL or libOSMesa (e.g. apt install libegl1 or libosmesa6)") if "mujoco" in type(env.unwrapped).__module__.lower() \
             or "gl" in text.lower() else ""
         raise ConfigError(f"--video: env {env_id!r} cannot render here ({text}){hint}") from None
     if frame is None or np.ndim(frame) != 3:

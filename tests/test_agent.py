@@ -140,3 +140,30 @@ def test_bad_input_is_one_line(tmp_path):
     ck.write_bytes(bytes(data))
     with pytest.raises(CheckpointError, match="SHA-256 differs"):
         ovde.load(run)
+
+
+def test_an_env_that_cannot_render_is_one_line():
+    from ovde.agent import _frame
+
+    class Unwrapped:
+        pass
+
+    Unwrapped.__module__ = "gymnasium.envs.mujoco.hopper_v5"
+
+    class NoGL:
+        unwrapped = Unwrapped()
+
+        def render(self):
+            raise RuntimeError("an OpenGL platform library has not been loaded")
+
+    with pytest.raises(ConfigError, match=r"cannot render here \(an OpenGL platform library "
+                                          r"has not been loaded\); MuJoCo renders offscreen "
+                                          r"with MUJOCO_GL=egl"):
+        _frame(NoGL(), "ovde/NoisyHopper-v0")
+
+    class NoImage(NoGL):
+        def render(self):
+            return None
+
+    with pytest.raises(ConfigError, match="renders no rgb_array image"):
+        _frame(NoImage(), "x")

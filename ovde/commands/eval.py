@@ -87,6 +87,17 @@ def format_table(summary: dict[str, float]) -> str:
             f"| {' | '.join(vals)} |")
 
 
+def offscreen_gl_default() -> None:
+    """Without a display (no DISPLAY or WAYLAND_DISPLAY) and no ``MUJOCO_GL`` of the user's,
+    have MuJoCo render offscreen through EGL (its default, GLFW, needs a window system). Set
+    before MuJoCo is imported: it reads the variable once."""
+    import os
+
+    if "MUJOCO_GL" not in os.environ and not (os.environ.get("DISPLAY")
+                                              or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ["MUJOCO_GL"] = "egl"
+
+
 def main(args: argparse.Namespace) -> int:
     import ovde
     from ovde.config import ConfigError
@@ -96,15 +107,23 @@ def main(args: argparse.Namespace) -> int:
     if args.video_episodes < 1:
         raise ConfigError(f"--video-episodes {args.video_episodes}: must be >= 1")
     env_kwargs = parse_env_kwargs(args.env_kwargs)
+    if args.video is not None:
+        offscreen_gl_default()
     agent = ovde.load(args.run_dir, checkpoint=args.checkpoint)
     c = agent.config
     kind = "stochastic" if args.stochastic else "deterministic"
     print(f"{Path(args.run_dir)}: {c.algo} on {c.env_id}, seed {c.seed}, env step {agent.step} "
           f"(epoch {agent.epoch}); {args.episodes} {kind} episodes from seed {args.seed}"
           + (f", env_kwargs {env_kwargs}" if env_kwargs else ""))
-    result = agent.evaluate(args.episodes, seed=args.seed, env_kwargs=env_kwargs,
-                            deterministic=not args.stochastic, video=args.video,
-                            video_episodes=args.video_episodes, progress=True)
+    try:
+        result = agent.evaluate(args.episodes, seed=args.seed, env_kwargs=env_kwargs,
+                                deterministic=not args.stochastic, video=args.video,
+                                video_episodes=args.video_episodes, progress=True)
+    except ConfigError:
+        # A GL context that failed to start also fails in its destructor at exit (MuJoCo's,
+        # Gymnasium's viewer): keep the one-line error the only output.
+        sys.unraisablehook = lambda _: None
+        raise
     print(format_table(result.summary()))
     if result.video is not None:
         frames = int(result.lengths[:min(args.video_episodes, args.episodes)].sum())
