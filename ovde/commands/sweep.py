@@ -115,11 +115,23 @@ def main(args: argparse.Namespace) -> int:
                                preset=args.preset, grid=args.grid, sets=args.overrides,
                                budget=args.budget, device=args.device)
     if args.dry_run:
+        from ovde.estimate import estimate_runs, format_duration
+
         path, plans, old = lib.prepare(args.sweep_dir, spec)
-        for plan in plans:
-            print(f"{plan.run_id}  ({plan.config.total_steps} steps)")
+        secs = estimate_runs([p.config for p in plans], lambda i, n: i or print(
+            f"ovde: timing {n} configuration(s) on this machine, a second or two each",
+            file=sys.stderr))
+        for plan, s in zip(plans, secs, strict=True):
+            print(f"{plan.run_id}  ({plan.config.total_steps} steps, ~{format_duration(s)})")
         state = "new" if old is None else "existing, same spec"
-        print(f"{len(plans)} runs in {path} ({state}); nothing written")
+        n = min(args.workers or lib.default_workers(max(max(1, p.config.torch_threads)
+                                                        for p in plans)), len(plans))
+        print(f"{len(plans)} runs in {path} ({state}); nothing written\n"
+              f"{sum(p.config.total_steps for p in plans):,} env steps; ~"
+              f"{format_duration(sum(secs))} of run time at the rates just measured here, one "
+              f"run at a time; {n} workers share the cores: between ~"
+              f"{format_duration(sum(secs) / n)} and ~{format_duration(sum(secs))}, plus "
+              "start-up")
         return 0
     try:
         result = lib.run_sweep(args.sweep_dir, spec, backend=args.backend,

@@ -72,16 +72,16 @@ def main(args: argparse.Namespace) -> int:
             "results.csv": tables.results_csv(rows, study, args.spread),
             "results.tex": tables.results_latex(rows, args.spread, args.last)}
     text = {k: v for k, v in text.items() if k.rsplit(".", 1)[1] in formats}
+    missing = ""
     try:
         iqm = tables.iqm(rows, args.reps, args.seed)
         pi = tables.probability_of_improvement(rows, args.reps, args.seed)
-    except ImportError as exc:
-        raise ConfigError(f"IQM and PI need rliable ({exc}); pip install 'ovde[analysis]'"
-                          ) from None
-    text.update({"iqm.md": tables.iqm_markdown(iqm, args.reps, args.seed),
-                 "iqm.csv": tables.iqm_csv(iqm),
-                 "pi.md": tables.pi_markdown(pi, args.reps, args.seed),
-                 "pi.csv": tables.pi_csv(pi)})
+        text.update({"iqm.md": tables.iqm_markdown(iqm, args.reps, args.seed),
+                     "iqm.csv": tables.iqm_csv(iqm),
+                     "pi.md": tables.pi_markdown(pi, args.reps, args.seed),
+                     "pi.csv": tables.pi_csv(pi)})
+    except ImportError as exc:  # the results table needs only numpy; IQM and PI rliable
+        missing = f"IQM and PI left out: they need rliable ({exc}); pip install 'ovde[analysis]'"
     out = Path(args.out) if args.out is not None else Path(args.sweep) / "tables"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
@@ -89,8 +89,11 @@ def main(args: argparse.Namespace) -> int:
     for name, content in text.items():
         (out / name).write_text(content)
     print(tables.results_markdown(rows, args.spread, args.last))
-    print(text["iqm.md"])
-    print(text["pi.md"], end="")
+    if "pi.md" in text:
+        print(text["iqm.md"])
+        print(text["pi.md"], end="")
+    else:
+        print(f"ovde: note: {missing}", file=sys.stderr)
     for path in study.skipped:
         print(f"ovde: note: {path} has no finished epoch yet; left out", file=sys.stderr)
     print(f"ovde: wrote {', '.join(text)} to {out} ({len(study.runs)} runs)", file=sys.stderr)
