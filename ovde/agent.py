@@ -262,9 +262,10 @@ def _frame(env: Any, env_id: str) -> np.ndarray:
         frame = env.render()
     except Exception as exc:  # noqa: BLE001 - GL contexts fail in many ways
         text = " ".join(str(exc).split())[:200] or type(exc).__name__
+        mujoco = "mujoco" in type(env.unwrapped).__module__.lower()
         hint = ("; MuJoCo renders offscreen with MUJOCO_GL=egl or MUJOCO_GL=osmesa, which "
-                "need libEGL or libOSMesa (e.g. apt install libegl1 or libosmesa6)") if "mujoco" in type(env.unwrapped).__module__.lower() \
-            or "gl" in text.lower() else ""
+                "need libEGL or libOSMesa (e.g. apt install libegl1 or libosmesa6)"
+                if mujoco or "gl" in text.lower() else "")
         raise ConfigError(f"--video: env {env_id!r} cannot render here ({text}){hint}") from None
     if frame is None or np.ndim(frame) != 3:
         raise ConfigError(f"--video: env {env_id!r} renders no rgb_array image")
@@ -368,6 +369,8 @@ class DeterministicPolicy(torch.nn.Module):
         import copy
 
         self.actor = copy.deepcopy(actor).requires_grad_(False)
+        self.low: torch.Tensor
+        self.span: torch.Tensor
         self.register_buffer("low", torch.as_tensor(low, dtype=torch.float64))
         self.register_buffer("span", torch.as_tensor(span, dtype=torch.float64))
 

@@ -198,8 +198,15 @@ def write_metrics_csv(path: Path, rows: Sequence[dict[str, float]]) -> None:
         w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()
         for r in rows:
-            w.writerow({k: repr(float(r.get(k, math.nan))) for k in cols})
+            w.writerow({k: _csv_number(k, r.get(k, math.nan)) for k in cols})
     tmp.replace(path)
+
+
+def _csv_number(key: str, value: float) -> str:
+    """``epoch`` and ``env_steps`` as integers (``1``, not ``1.0``); every other value as the
+    shortest repr that reads back as the same float."""
+    v = float(value)
+    return str(int(v)) if key in ("epoch", "env_steps") and v.is_integer() else repr(v)
 
 
 class MetricsCSV(Callback):

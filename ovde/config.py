@@ -293,6 +293,10 @@ class Config:
                 new = _coerce(name, typ, value)
             if new is not value:
                 object.__setattr__(self, name, new)
+        from ovde.registry import ALGORITHMS  # a misspelt algo fails here, not inside train
+
+        _check(self.algo in ALGORITHMS, "algo", self.algo,
+               f"unknown algorithm; choose one of {', '.join(sorted(ALGORITHMS))}")
 
     def _check_together(self) -> None:
         """Settings that constrain each other (docs/runs.md, "Bad input"), checked after each

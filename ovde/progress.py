@@ -21,6 +21,17 @@ def _fmt_s(s: float) -> str:
     return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
+def _terminal_columns(stream: IO[str]) -> int:
+    """The terminal's width, 0 where it reports none (then the bar is drawn 80 wide: tqdm's
+    dynamic width would be 0 and the bar would show nothing for the whole run)."""
+    import os
+
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return 0
+
+
 class Progress:
     """Reports env steps, steps/s, the last evaluation return and the ETA.
 
@@ -44,8 +55,9 @@ class Progress:
         if mode == "bar":
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=True,
-                            file=self.stream, smoothing=0.1)
+            sized = _terminal_columns(self.stream) > 0  # a tty may report 0 x 0 (no size)
+            self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=sized,
+                            ncols=None if sized else 80, file=self.stream, smoothing=0.1)
 
     def update(self, env_steps: int, epoch: int, eval_return: float) -> None:
         """Report the state after an epoch."""

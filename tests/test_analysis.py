@@ -308,10 +308,12 @@ def test_table_command_writes_three_formats(sweep, tmp_path, capsys):
     assert [(r["x"], r["y"], float(r["p_x_gt_y"])) for r in pi] == [("dsac", "ovde_g", 1.0)]
 
 
-def test_table_format_subset_and_default_out(sweep, capsys):
+def test_table_format_subset_and_default_out(sweep, capsys, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
     assert main(["table", str(sweep), "--format", "csv", "--reps", "20",
                  "--spread", "half-std"]) == 0
-    out = sweep / "tables"
+    out = tmp_path / "tables" / "sweep"   # the default: never into the sweep directory
+    assert not (sweep / "tables").exists()
     assert sorted(p.name for p in out.iterdir()) == ["iqm.csv", "iqm.md", "pi.csv", "pi.md",
                                                     "results.csv"]
     assert "half the sample standard deviation" in capsys.readouterr().out
@@ -323,7 +325,8 @@ def test_table_format_subset_and_default_out(sweep, capsys):
     assert len(collect.load_study(sweep).runs) == 7
 
 
-def test_run_without_a_finished_epoch_is_left_out(sweep, capsys):
+def test_run_without_a_finished_epoch_is_left_out(sweep, capsys, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
     d = sweep / "gc" / "dsac_s3"
     write_run(d, [], seed=3, env_kwargs={"noise": "A"})
     assert (d / "metrics.csv").read_text().count("\n") == 1   # the header only

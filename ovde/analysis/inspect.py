@@ -595,7 +595,8 @@ def inspect_run(run_dir: str | Path, figure: str, out_dir: str | Path | None = N
                 actions: str | None = None, start: int | None = None, stop: int | None = None,
                 perturbation: float = PERTURBATION, grid: int = MAP_GRID,
                 seed: int = 0) -> list[Path]:
-    """``ovde inspect``: draw ``figure`` of a run into ``out_dir`` (default RUN_DIR/inspect):
+    """``ovde inspect``: draw ``figure`` of a run into ``out_dir`` (default: inspect/<run name>
+    in the current directory):
     ``actions_step<N>``, ``uncertainty_map_step<N>`` or ``visits_<from>-<to>``, each .png,
     .pdf and .csv. ``state`` and ``actions`` are the command line's text."""
     from ovde.analysis.tables import check_choice
@@ -608,7 +609,8 @@ def inspect_run(run_dir: str | Path, figure: str, out_dir: str | Path | None = N
     if figure != "visits" and (start is not None or stop is not None):
         raise ConfigError("--from / --to: only for --figure visits")
     run = load_run(run_dir, checkpoint)
-    out = Path(out_dir) if out_dir is not None else run.run_dir / "inspect"
+    out = (Path(out_dir) if out_dir is not None  # never into the run directory itself
+           else Path("inspect", run.run_dir.resolve().name))
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
     s = parse_vector(state, run.obs_dim, "--state") if state is not None else None

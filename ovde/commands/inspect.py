@@ -65,7 +65,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of the z-bar draws when ovd.k_samples > 1 (default: 0)")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="where the files go (default: RUN_DIR/inspect)")
+                   help="where the files go (default: inspect/<RUN_DIR's name> in the current "
+                        "directory; the run directory is left as it is)")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -32,13 +32,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("sweep", metavar="SWEEP",
                    help="a directory with run directories below it (at any depth)")
     p.add_argument("--kind", required=True, metavar="K",
-                   help="curves: mean evaluation return across seeds against env steps with "
+                   help="curves: mean evaluation return across seeds against the epoch with "
                         "a shaded spread; sensitivity: final return against a grid parameter "
                         "with error bars; runtime: wall time per env step relative to SAC; "
                         "visits: the runs' state-visit heatmaps side by side over one window "
                         "of env steps (Fig. 7a-c)")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="where the files go (default: SWEEP/figures)")
+                   help="where the files go (default: figures/<SWEEP's name> in the current "
+                        "directory; the sweep directory is left as it is)")
     p.add_argument("--smooth", type=int, default=10, metavar="K",
                    help="curves: uniform trailing moving average over K epochs, 1 = none "
                         "(default: 10)")
@@ -82,7 +83,8 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError(f"--last {args.last}: must be >= 1")
     figures.moving_average([], args.smooth)  # type: ignore[arg-type]  # checks --smooth before anything is read
     study = collect.load_study(args.sweep)
-    out = Path(args.out) if args.out is not None else Path(args.sweep) / "figures"
+    out = (Path(args.out) if args.out is not None  # never into the sweep's own directory
+           else Path("figures", Path(args.sweep).resolve().name))
     if out.exists() and not out.is_dir():
         from ovde.config import ConfigError
 

@@ -15,7 +15,7 @@ FORMATS = ("md", "csv", "tex")
 
 _EPILOG = """\
 examples:
-  ovde table runs/table5                      # Markdown on stdout, all files in runs/table5/tables
+  ovde table runs/table5                      # Markdown on stdout, all files in ./tables/table5
   ovde table runs/table3 --metric last8pct --spread half-std --out results/ --format md,tex
 
 files written to --out: results.md, results.csv, results.tex (the --format ones), iqm.md,
@@ -35,7 +35,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("sweep", metavar="SWEEP",
                    help="a directory with run directories below it (at any depth)")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="where the files go (default: SWEEP/tables)")
+                   help="where the files go (default: tables/<SWEEP's name> in the current "
+                        "directory; the sweep directory is left as it is)")
     p.add_argument("--format", default="md,csv,tex", metavar="LIST",
                    help="comma-separated formats of the results table: md, csv, tex "
                         "(default: md,csv,tex; IQM and PI are always md and csv)")
@@ -82,7 +83,8 @@ def main(args: argparse.Namespace) -> int:
                      "pi.csv": tables.pi_csv(pi)})
     except ImportError as exc:  # the results table needs only numpy; IQM and PI rliable
         missing = f"IQM and PI left out: they need rliable ({exc}); pip install 'ovde[analysis]'"
-    out = Path(args.out) if args.out is not None else Path(args.sweep) / "tables"
+    out = (Path(args.out) if args.out is not None  # never into the sweep's own directory
+           else Path("tables", Path(args.sweep).resolve().name))
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
