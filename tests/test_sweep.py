@@ -48,7 +48,7 @@ def _assert_same_as_reference(sweep_dir: Path, reference: Path) -> None:
         rows = _metrics(sweep_dir / "runs" / run_id)
         # 300 steps / 100 per epoch = 3 epochs: each exactly once, in order.
         assert [(r["epoch"], r["env_steps"]) for r in rows] == [
-            ("1.0", "100.0"), ("2.0", "200.0"), ("3.0", "300.0")], run_id
+            ("1", "100"), ("2", "200"), ("3", "300")], run_id
         assert rows == _metrics(reference / "runs" / run_id), run_id
         assert (sweep_dir / "runs" / run_id / "summary.json").exists()
 
