@@ -72,7 +72,7 @@ def test_cli_train_writes_metrics(tmp_path, capsys):
         rows = list(csv.DictReader(fh))
     # The fixed columns first, then what the learner records besides them, sorted.
     assert list(rows[0]) == [*METRIC_COLUMNS, "entropy_coef_loss", "q_mean"]
-    assert rows[-1]["env_steps"] == "300.0"
+    assert rows[-1]["env_steps"] == "300" and rows[-1]["epoch"] == "1"  # integers, not 300.0
 
 
 def test_cli_unknown_algo_is_one_line(capsys):
