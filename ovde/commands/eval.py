@@ -113,7 +113,8 @@ def main(args: argparse.Namespace) -> int:
     c = agent.config
     kind = "stochastic" if args.stochastic else "deterministic"
     print(f"{Path(args.run_dir)}: {c.algo} on {c.env_id}, seed {c.seed}, env step {agent.step} "
-          f"(epoch {agent.epoch}); {args.episodes} {kind} episodes from seed {args.seed}"
+          f"(epoch {agent.epoch}); {args.episodes} {kind} episode"
+          f"{'s' if args.episodes != 1 else ''} from seed {args.seed}"
           + (f", env_kwargs {env_kwargs}" if env_kwargs else ""))
     try:
         result = agent.evaluate(args.episodes, seed=args.seed, env_kwargs=env_kwargs,
