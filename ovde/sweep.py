@@ -43,7 +43,7 @@ from typing import Any
 from ovde import Config, ConfigError
 from ovde import train as train_run
 from ovde.checkpoint import latest_checkpoint
-from ovde.config import merge_settings
+from ovde.config import load_yaml, merge_settings, read_yaml_file
 from ovde.presets import load_preset
 
 FORMAT = "ovde-sweep/1"
@@ -249,17 +249,15 @@ def spec_from_dict(data: Any, where: str = "spec") -> SweepSpec:
 
 def _grid_flag(item: str) -> tuple[str, list[Any]]:
     """``key=v1,v2`` (or ``key=[[64,64],[128,128]]``, a YAML list) -> (key, values)."""
-    import yaml
-
     if "=" not in item:
         raise ConfigError(f"--grid {item!r}: expected key=v1,v2,...")
     key, raw = (s.strip() for s in item.split("=", 1))
     try:
         if raw.startswith("["):
-            values = yaml.safe_load(raw)
+            values = load_yaml(raw, f"--grid {item!r}")
         else:
-            values = [yaml.safe_load(v) for v in raw.split(",")]
-    except yaml.YAMLError:
+            values = [load_yaml(v, f"--grid {item!r}") for v in raw.split(",")]
+    except ConfigError:
         raise ConfigError(f"--grid {item!r}: values are not valid YAML") from None
     if not key or not isinstance(values, list) or not values or any(
             v is None for v in values):
@@ -268,14 +266,12 @@ def _grid_flag(item: str) -> tuple[str, list[Any]]:
 
 
 def _set_flag(item: str) -> tuple[str, Any]:
-    import yaml
-
     if "=" not in item:
         raise ConfigError(f"--set {item!r}: expected key=value")
     key, raw = (s.strip() for s in item.split("=", 1))
     try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError:
+        value = load_yaml(raw, f"--set {item!r}")
+    except ConfigError:
         value = raw
     if not key:
         raise ConfigError(f"--set {item!r}: expected key=value")
@@ -315,15 +311,8 @@ def spec_with_flags(base: dict[str, Any] | None = None, *, algos: str | None = N
 
 def load_spec_file(path: str | Path) -> dict[str, Any]:
     """The YAML mapping of a spec file; ConfigError if unreadable or not YAML."""
-    import yaml
-
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"--spec {p}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"--spec {p}: not valid YAML ({' '.join(str(exc).split())})") from None
+    data = read_yaml_file(p, f"--spec {p}")
     if not isinstance(data, dict):
         raise ConfigError(f"--spec {p}: expected a mapping with keys {', '.join(SPEC_KEYS)}")
     return data
@@ -341,12 +330,10 @@ def suite_names() -> list[str]:
 
 def load_suite(name: str) -> dict[str, Any]:
     """A shipped suite's YAML mapping; ConfigError naming the known suites otherwise."""
-    import yaml
-
     if name not in suite_names():
         raise ConfigError(f"--suite {name!r}: unknown suite; choose one of "
                           f"{', '.join(suite_names())}")
-    return yaml.safe_load(_suites_dir().joinpath(f"{name}.yaml").read_text())
+    return load_yaml(_suites_dir().joinpath(f"{name}.yaml").read_text(), f"suite {name}")
 
 
 def describe_suite(name: str) -> str:

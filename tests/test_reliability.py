@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import builtins
 import csv
+import dataclasses
 import errno
 import hashlib
 import io
@@ -32,6 +33,7 @@ import tempfile
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -822,3 +824,175 @@ def test_the_table_in_docs_runs_md_names_real_tests():
         for path, name in refs:
             source = (Path(__file__).parents[1] / path).read_text()
             assert re.search(rf"^def {name}\(", source, re.M), (path, name)
+
+
+# == Reliability II (issue 26) =====================================================================
+# -- 1: config sources compose key by key ----------------------------------------------------------
+# Each source sets one key of its own and the shared key ``lr``; the later source must win on
+# ``lr`` and every source's own key must survive (on d403bc1 a config file replaced the preset
+# and the CLI defaults whole).
+SOURCES = ("preset", "config", "flags", "set")
+"""The documented order (docs/runs.md, "Starting a run"), earliest first."""
+
+
+def _source_args(tmp_path: Path, chosen: tuple[str, ...]) -> list[str]:
+    """``ovde train`` arguments giving each chosen source's settings: the preset quickstart
+    (its total_steps, hidden_sizes, ...), a partial config file (lr, gamma), the flag --seed
+    and --env, and --set (lr, tau, seed)."""
+    args: list[str] = []
+    if "preset" in chosen:
+        args += ["--preset", "quickstart"]  # total_steps 15000, lr from the defaults
+    if "config" in chosen:
+        path = tmp_path / "partial.yaml"
+        # a partial file, lr in exponent form (case 5)
+        path.write_text("lr: 2e-4\ngamma: 0.9\nenv_id: Pendulum-v1\nseed: 2\n")
+        args += ["--config", str(path)]
+    if "flags" in chosen:
+        args += ["--seed", "7", "--env", "ovde/GridChaos-v0"]
+    if "set" in chosen:
+        args += ["--set", "lr=3e-4", "--set", "tau=0.01", "--set", "seed=9"]
+    return args
+
+
+def _expected(chosen: tuple[str, ...]) -> dict[str, Any]:
+    """The documented composition of the chosen sources, computed independently: the Config
+    defaults with the CLI's env, then each source's keys in SOURCES order."""
+    from ovde.presets import load_preset
+
+    want: dict[str, Any] = {**Config().to_dict(), "env_id": "ovde/GridChaos-v0"}
+    layers = {"preset": load_preset("quickstart"),
+              "config": {"lr": 2e-4, "gamma": 0.9, "env_id": "Pendulum-v1", "seed": 2},
+              "flags": {"seed": 7, "env_id": "ovde/GridChaos-v0"},
+              "set": {"lr": 3e-4, "tau": 0.01, "seed": 9}}
+    for src in SOURCES:
+        if src in chosen:
+            for k, v in layers[src].items():
+                want[k] = ({**want[k], **v} if isinstance(v, dict) and k != "env_kwargs"
+                           else v)
+    return Config.from_dict(want).resolved().to_dict()
+
+
+def _build(tmp_path: Path, chosen: tuple[str, ...]) -> dict[str, Any]:
+    from ovde.cli import build_parser
+    from ovde.commands.train import build_config
+
+    args = build_parser().parse_args(["train", *_source_args(tmp_path, chosen)])
+    return build_config(args).resolved().to_dict()
+
+
+@pytest.mark.parametrize("pair", [(a, b) for i, a in enumerate(SOURCES)
+                                  for b in SOURCES[i + 1:]], ids="+".join)
+def test_every_pair_of_config_sources_composes_key_by_key(tmp_path, pair):
+    got = _build(tmp_path, pair)
+    assert got == _expected(pair)
+    if "config" in pair and "preset" in pair:  # the issue's reproduction
+        assert got["total_steps"] == 15_000 and got["hidden_sizes"] == [64, 64]
+        assert got["lr"] == 2e-4 and got["env_id"] == "Pendulum-v1" and got["gamma"] == 0.9
+
+
+def test_a_partial_config_file_changes_only_its_keys(tmp_path, capsys, monkeypatch):
+    """The issue's command, run for real: config.yaml records the preset with lr changed."""
+    (tmp_path / "lr.yaml").write_text("lr: 0.001\n")
+    run_dir = tmp_path / "r"
+    _stop_at_first_step(monkeypatch)
+    main(["train", "--preset", "quickstart", "--config", str(tmp_path / "lr.yaml"),
+          "--run-dir", str(run_dir), "--quiet"])
+    rec = load_config_yaml(run_dir / "config.yaml")
+    from ovde.presets import load_preset
+
+    preset = Config.from_dict({**Config().to_dict(), "env_id": "ovde/GridChaos-v0",
+                               **load_preset("quickstart")})
+    assert rec == dataclasses.replace(preset, lr=0.001).resolved()
+
+
+def _stop_at_first_step(monkeypatch):
+    """``ovde train`` stops at its first step (as on SIGTERM, after config.yaml and a
+    checkpoint are written), so a test sees the run's config.yaml without training."""
+    import ovde.runs
+
+    real = ovde.runs.train
+    monkeypatch.setattr(ovde.runs, "train", lambda *a, **k: real(*a, **{**k, "stop_when":
+                                                                        lambda: True}))
+
+
+@settings(max_examples=16, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(chosen=st.sets(st.sampled_from(SOURCES)))
+def test_config_yaml_is_the_documented_composition_of_any_sources(tmp_path, monkeypatch, chosen):
+    """Random subsets of {preset, config file, --set, flags}: the run's config.yaml equals
+    the documented composition."""
+    chosen_t = tuple(s for s in SOURCES if s in chosen)
+    run_dir = Path(tempfile.mkdtemp(dir=tmp_path)) / "run"
+    _stop_at_first_step(monkeypatch)
+    small = ["--set", "buffer_size=1000", "--set", "hidden_sizes=[8]"]  # cheap to build
+    args = ["train", *_source_args(tmp_path, chosen_t), *small, "--run-dir", str(run_dir),
+            "--quiet"]
+    assert main(args) == 143  # stopped at the first step, as by SIGTERM
+    want = _expected(chosen_t)
+    want.update(buffer_size=1000, hidden_sizes=[8])
+    assert load_config_yaml(run_dir / "config.yaml").to_dict() == want
+
+
+# -- 5: floats in exponent form --------------------------------------------------------------------
+def _float_fields(cls: type = Config, prefix: str = "") -> list[str]:
+    import typing
+
+    out = []
+    for name, typ in typing.get_type_hints(cls).items():
+        if dataclasses.is_dataclass(typ):
+            out += _float_fields(typ, f"{prefix}{name}.")
+        elif typ is float or float in typing.get_args(typ):
+            out.append(prefix + name)
+    return out
+
+
+def test_every_float_field_takes_exponent_form_from_yaml_and_set(tmp_path):
+    fields = _float_fields()
+    assert {"lr", "tau", "ovd.explore_step", "rnd.lr", "entropy_coef"} <= set(fields)
+    for key in fields:
+        cfg = Config().with_overrides([f"{key}=3e-4"])  # --set
+        section, _, leaf = key.rpartition(".")
+        got = getattr(getattr(cfg, section) if section else cfg, leaf)
+        assert got == 3e-4 and type(got) is float, key
+        path = tmp_path / "f.yaml"
+        text = f"{leaf}: 3E-4\n" if not section else f"{section}:\n  {leaf}: 3E-4\n"
+        path.write_text(text)
+        loaded = load_config_yaml(path)
+        got = getattr(getattr(loaded, section) if section else loaded, leaf)
+        assert got == 3e-4, key
+    assert Config().with_overrides(["total_steps=1e5"]).total_steps == 100_000  # an int field
+    (tmp_path / "s.yaml").write_text("algos: [dsac]\nset: {lr: 3e-4}\n")
+    from ovde import sweep
+
+    spec = sweep.spec_with_flags(sweep.load_spec_file(tmp_path / "s.yaml"),
+                                 sets=["tau=1e-2"], grid=["ovd.beta=1e0,2e0"])
+    assert spec.set == {"lr": 3e-4, "tau": 1e-2} and spec.grid["ovd.beta"] == (1.0, 2.0)
+
+
+# -- hostile YAML ----------------------------------------------------------------------------------
+_BOMB = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{c}: &{c} [{', '.join([f'*{p}'] * 10)}]\n"
+    for p, c in zip("abcdefgh", "bcdefghi", strict=True))
+
+
+@pytest.mark.parametrize("content,needles", [
+    (_BOMB, ["alias bomb"]),
+    ("[" * 5000 + "]" * 5000, ["nested more than 64 levels deep"]),
+    ("a:\n" + "".join("  " * i + "b:\n" for i in range(1, 80)), ["nested more than 64"]),
+    ("? [lr, gamma]\n: 1\n", ["complex key"]),
+    ("? {lr: 1}\n: 1\n", ["complex key"]),
+    ("&a [*a]\n", ["recursive alias"]),
+    ("lr: " + "1" * (2 << 20) + "\n", ["characters, more than"]),
+])
+def test_hostile_yaml_is_refused_in_one_line_and_bounded(tmp_path, capsys, content, needles):
+    """Alias bombs, deep nesting, complex keys, recursive aliases, huge files: one line
+    naming the file, quickly, from every reader (config file, spec, --set)."""
+    path = tmp_path / "hostile.yaml"
+    path.write_text(content)
+    t0 = time.monotonic()
+    assert main(["train", "--config", str(path), "--run-dir", str(tmp_path / "r")]) == 2
+    _one_error_line(capsys.readouterr().err, f"config file {path}", *needles)
+    assert main(["sweep", str(tmp_path / "sw"), "--spec", str(path), "--dry-run"]) == 2
+    _one_error_line(capsys.readouterr().err, f"--spec {path}", *needles)
+    assert time.monotonic() - t0 < 10
+    assert not (tmp_path / "r").exists() and not (tmp_path / "sw").exists()

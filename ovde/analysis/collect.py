@@ -226,15 +226,9 @@ def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 def read_config(path: Path) -> dict[str, Any]:
     """A run's config.yaml, flattened; ConfigError naming the file if it is not a mapping
     with ``algo`` and ``env_id``."""
-    import yaml
+    from ovde.config import read_yaml_file
 
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f"{path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        first = str(exc).splitlines()[0] if str(exc) else "parse error"
-        raise ConfigError(f"{path}: not valid YAML ({first})") from None
+    data = read_yaml_file(path, str(path))
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of settings, got {type(data).__name__}")
     for key in ("algo", "env_id"):

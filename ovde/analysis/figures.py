@@ -372,9 +372,9 @@ def visit_panels(study: Study, start: int | None = None, stop: int | None = None
 
 
 def _read_yaml(run_dir: Path) -> dict[str, Any]:
-    import yaml
+    from ovde.config import read_yaml_file
 
-    data = yaml.safe_load((Path(run_dir) / "config.yaml").read_text())
+    data = read_yaml_file(Path(run_dir) / "config.yaml", str(Path(run_dir) / "config.yaml"))
     return data if isinstance(data, dict) else {}
 
 

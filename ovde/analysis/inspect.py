@@ -383,11 +383,11 @@ def run_visit_windows(run_dir: Path) -> tuple[VisitWindows, dict[str, Any]]:
     """A run directory's visit windows and flattened-enough config (algo, env_id, seed):
     ``state_visits_windows.npz`` of a finished run, else its newest checkpoint's. Reads no
     networks."""
-    import yaml
+    from ovde.config import read_yaml_file
 
     run_dir = Path(run_dir)
     cfg_path = run_dir / "config.yaml"
-    cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.is_file() else {}
+    cfg = read_yaml_file(cfg_path, str(cfg_path)) if cfg_path.is_file() else {}
     npz = run_dir / "state_visits_windows.npz"
     if npz.is_file():
         with np.load(npz, allow_pickle=False) as a:

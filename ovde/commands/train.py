@@ -1,8 +1,11 @@
 """``ovde train``: one run from flags, a preset or a config file (docs/runs.md).
 
-Settings are applied in this order, each over the one before: the Config defaults, the
-``--preset``, the ``--config`` file, the flags ``--algo --env --seed --total-steps --device``,
-then every ``--set key=value`` in order.
+Settings are applied in this order, each over the one before, key by key: the Config
+defaults, the ``--preset``, the ``--config`` file, the flags ``--algo --env --seed
+--total-steps --device``, then every ``--set key=value`` in order. A source replaces only the
+keys it gives (a config file holding only ``lr`` changes only ``lr``); ``env_kwargs``, the
+env's arguments, is replaced whole by the source that gives it. ``config.yaml`` records the
+result.
 """
 
 from __future__ import annotations
@@ -88,7 +91,7 @@ def add_parser(sub: Any) -> None:
 
 def build_config(args: argparse.Namespace) -> Config:
     """The run's config from the parsed flags (see the module docstring for the order)."""
-    from ovde.config import load_config_yaml
+    from ovde.config import read_config_settings
     from ovde.presets import load_preset
 
     data = Config().to_dict()
@@ -96,7 +99,7 @@ def build_config(args: argparse.Namespace) -> Config:
     if args.preset is not None:
         data = merge_settings(data, load_preset(args.preset))
     if args.config is not None:
-        data = merge_settings(data, load_config_yaml(args.config).to_dict())
+        data = merge_settings(data, read_config_settings(args.config))
     cfg = Config.from_dict(data)
     flags = {"algo": args.algo, "env_id": args.env, "seed": args.seed,
              "total_steps": args.total_steps, "device": args.device}

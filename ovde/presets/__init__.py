@@ -11,9 +11,7 @@ from __future__ import annotations
 from importlib import resources
 from typing import Any
 
-import yaml
-
-from ovde.config import ConfigError, merge_settings
+from ovde.config import ConfigError, load_yaml, merge_settings
 
 
 def preset_names() -> list[str]:
@@ -34,7 +32,7 @@ def load_preset(name: str, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
     its ``include`` list merged first."""
     if name in _seen:
         raise ConfigError(f"preset={name!r}: includes itself ({' -> '.join([*_seen, name])})")
-    data = yaml.safe_load(_text(name)) or {}
+    data = load_yaml(_text(name), f"preset {name}") or {}
     if not isinstance(data, dict):  # pragma: no cover - shipped files are mappings
         raise ConfigError(f"preset={name!r}: expected a mapping")
     out: dict[str, Any] = {}
