@@ -3,7 +3,7 @@
 Each subcommand is a module of ``ovde.commands`` with ``add_parser(subparsers)`` and
 ``main(args) -> int``; building the parsers imports no torch, so ``--help`` is fast. Errors
 print one line, ``ovde: error: ...``, on stderr and exit 2 (bad input), 3 (training went
-non-finite); SIGINT/SIGTERM write a checkpoint and exit 130/143.
+non-finite); SIGINT/SIGTERM/SIGHUP write a checkpoint and exit 130/143/129.
 """
 
 from __future__ import annotations
@@ -45,8 +45,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_NONFINITE
     except RunInterrupted as exc:
         print(f"ovde: {exc}", file=sys.stderr)
-        return 128 + int(exc.signum if exc.signum in (signal.SIGINT, signal.SIGTERM)
-                         else signal.SIGINT)
+        return 128 + int(exc.signum if exc.signum in (signal.SIGINT, signal.SIGTERM,
+                                                      signal.SIGHUP) else signal.SIGINT)
 
 
 if __name__ == "__main__":

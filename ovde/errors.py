@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shlex
 import signal
 from pathlib import Path
 
@@ -23,11 +24,12 @@ class NonFiniteError(RuntimeError):
 
 
 class RunInterrupted(RuntimeError):
-    """SIGINT or SIGTERM stopped the run after a checkpoint was written."""
+    """SIGINT, SIGTERM or SIGHUP stopped the run after a checkpoint was written."""
 
     def __init__(self, signum: int, env_steps: int, run_dir: Path | None) -> None:
         self.signum, self.env_steps, self.run_dir = signum, env_steps, run_dir
         name = signal.Signals(signum).name
-        where = (f"; checkpoint written, continue with: ovde train --resume {run_dir}"
+        where = (f"; checkpoint written, continue with: ovde train --resume "
+                 f"{shlex.quote(str(run_dir))}"
                  if run_dir is not None else "")
         super().__init__(f"interrupted by {name} at env step {env_steps}{where}")

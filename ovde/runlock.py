@@ -168,7 +168,10 @@ class RunLock:
         if self.fd is None:
             return
         try:
-            self.path.unlink()
+            # Only the file this lock holds: if someone removed it and another process
+            # created and locked a new one under the same name, that one is not ours.
+            if os.stat(self.path).st_ino == os.fstat(self.fd).st_ino:
+                self.path.unlink()
         except OSError:  # read-only (left stale, taken over next time) or already gone
             pass
         os.close(self.fd)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import shlex
 import shutil
 import signal
 import sys
@@ -88,7 +89,7 @@ class _StopFlag:
     def install(self) -> None:
         if threading.current_thread() is not threading.main_thread():
             return
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # SIGHUP: a closed terminal
             self._old[sig] = signal.signal(sig, self._handle)
 
     def restore(self) -> None:
@@ -135,6 +136,11 @@ def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str
             raise RunFinished(f"run {run_dir} is already finished ({meta_steps} of "
                               f"{saved.total_steps} steps, summary.json written); nothing to do")
     return saved, state
+
+
+def _q(path: Path | None) -> str:
+    """A path as it must be typed in a shell command (quoted if it has spaces)."""
+    return shlex.quote(str(path))
 
 
 def _ovde_version() -> str:
@@ -252,10 +258,10 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
         if out_dir.is_dir() and (out_dir / "config.yaml").is_file() \
                 and not _has_checkpoint(out_dir):
             raise RunError(f"--run-dir {out_dir} holds a run stopped before its first "
-                           f"checkpoint; restart it with --resume {out_dir} (from step 0, "
+                           f"checkpoint; restart it with --resume {_q(out_dir)} (from step 0, "
                            "with its config.yaml) or choose a new directory")
         raise RunError(f"--run-dir {out_dir} already exists; continue it with --resume "
-                       f"{out_dir} or choose a new directory")
+                       f"{_q(out_dir)} or choose a new directory")
     if config is None:
         raise ConfigError("a config is needed")
     if not isinstance(config, Config):
@@ -330,11 +336,11 @@ def _lock_run_dir(lock: RunLock, out_dir: Path, *, resume: bool, seen: dict[str,
     lock.acquire()
     if not resume and not _is_empty_dir(out_dir):
         raise RunError(f"--run-dir {out_dir} already exists (another process started it "
-                       f"meanwhile); continue it with --resume {out_dir} or choose a new "
+                       f"meanwhile); continue it with --resume {_q(out_dir)} or choose a new "
                        "directory")
     if resume and _manifest(out_dir) != seen:
         raise RunError(f"--resume {out_dir}: another process wrote a checkpoint while this "
-                       f"one started; run --resume {out_dir} again")
+                       f"one started; run --resume {_q(out_dir)} again")
     note = lock.stale_message()
     if note is not None and progress != "none":
         print(note, file=sys.stderr)
@@ -364,7 +370,7 @@ def _write_failure(exc: BaseException, out_dir: Path | None) -> str:
                 " is kept" if found is not None else "; there is no checkpoint yet")
     else:
         what, kept = str(exc), ""
-    hint = (f"; once fixed, continue with: ovde train --resume {out_dir}"
+    hint = (f"; once fixed, continue with: ovde train --resume {_q(out_dir)}"
             if out_dir is not None else "")
     return f"{what}{kept}{hint}"
 

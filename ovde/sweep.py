@@ -8,8 +8,15 @@ docs/runs.md) at ``SWEEP_DIR/runs/<run_id>`` and keeps an index, ``SWEEP_DIR/swe
 that only the parent process writes and always replaces atomically.
 
 Every run's body is :func:`run_task`: finished (``summary.json``) -> nothing to do; a
-checkpoint -> resume it; otherwise clear the directory and start fresh. Rerunning a sweep,
-a retried Ray task and a run killed before its first checkpoint all go through it.
+checkpoint -> resume it; otherwise clear the directory (holding its run lock) and start
+fresh. Rerunning a sweep, a retried Ray task and a run killed before its first checkpoint all
+go through it.
+
+Who writes: the sweep's parent holds ``SWEEP_DIR/.lock`` (``ovde.runlock.RunLock``) for as
+long as it runs, so a second ``ovde sweep`` on the same directory is refused in one line
+naming the holder; each run directory's own lock decides who writes that run, and a run
+directory is cleared only by a process that holds its lock. A pool worker whose parent died
+(SIGKILL, out of memory) notices within a second, stops its run with a checkpoint and exits.
 
 Backends: ``local`` (``concurrent.futures.ProcessPoolExecutor`` with the spawn context) and
 ``ray`` (each run a Ray task with its CPUs and GPUs; Ray schedules and retries; ray is imported
@@ -45,6 +52,7 @@ from ovde import train as train_run
 from ovde.checkpoint import latest_checkpoint
 from ovde.config import load_yaml, merge_settings, read_yaml_file
 from ovde.presets import load_preset
+from ovde.runlock import LOCK_NAME, RunLock
 
 FORMAT = "ovde-sweep/1"
 """Written into every ``sweep.json``; a directory whose index has another value is refused."""
@@ -475,7 +483,7 @@ def check_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> dict[str, Any] | None:
     empty directory; ConfigError (nothing touched) for any other directory."""
     if sweep_dir.exists() and not sweep_dir.is_dir():
         raise ConfigError(f"sweep dir {sweep_dir}: exists and is not a directory")
-    if not sweep_dir.exists() or not any(sweep_dir.iterdir()):
+    if not sweep_dir.exists() or all(p.name == LOCK_NAME for p in sweep_dir.iterdir()):
         return None
     if not (sweep_dir / INDEX).exists():
         raise ConfigError(f"sweep dir {sweep_dir}: exists, is not empty and has no {INDEX}; "
@@ -526,6 +534,20 @@ def _finished(run_dir: Path) -> dict[str, Any] | None:
         return None
 
 
+def _clear_run_dir(run_dir: Path) -> None:
+    """Empty a run directory that has no checkpoint, holding its lock: RunError (nothing
+    deleted) when another process holds it. The directory itself and the lock file stay;
+    ``train`` takes the lock again and checks that the directory is still empty."""
+    with RunLock(run_dir):
+        for entry in run_dir.iterdir():
+            if entry.name == LOCK_NAME:
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+
+
 def run_task(task: dict[str, Any], handle_signals: bool = False,
              stop_when: Callable[[], bool] | None = None) -> dict[str, Any]:
     """One run, as a worker executes it: finished -> nothing; a checkpoint -> resume it;
@@ -549,7 +571,7 @@ def run_task(task: dict[str, Any], handle_signals: bool = False,
             if found is not None:
                 out["resumed_from"] = int(found[1]["env_steps"])
             elif run_dir.exists():  # killed before its first checkpoint: start again
-                shutil.rmtree(run_dir)
+                _clear_run_dir(run_dir)
             train_run(config, run_dir, resume=found is not None,
                       callbacks=_kill_hook(task["run_id"]), progress="none",
                       handle_signals=handle_signals, stop_when=stop_when)
@@ -567,9 +589,29 @@ def run_task(task: dict[str, Any], handle_signals: bool = False,
 _STOP: Any = None
 """In a local pool's worker: the pool's stop event (``multiprocessing.Event``), set by the
 parent when the sweep is interrupted."""
+_ORPHANED = threading.Event()
+"""In a local pool's worker: set when the sweep's parent process has died."""
+_BUSY = threading.Event()
+"""In a local pool's worker: set while it runs a task."""
+PARENT_POLL_S = 0.5
+"""How often a pool worker checks that the sweep's parent is alive."""
 
 
-def _local_worker_init(stop: Any) -> None:
+def _watch_parent(parent: int) -> None:
+    """A pool worker's daemon thread: once the parent is gone (the worker was re-parented),
+    an idle worker exits at once (it would otherwise wait on the pool's pipe for good: every
+    worker holds its write end, so it never sees end-of-file), and a busy one stops its run at
+    the next step with a checkpoint (``_run_task_local``), then exits. Polling the parent pid
+    works on every POSIX system and, unlike ``prctl(PR_SET_PDEATHSIG)``, is not fooled by the
+    death of the parent's thread that started the worker."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    _ORPHANED.set()
+    if not _BUSY.is_set():
+        os._exit(1)
+
+
+def _local_worker_init(stop: Any, parent: int | None = None) -> None:
     """A pool worker ignores SIGINT and SIGTERM while it waits for a task; during a task the
     run's own handlers (``handle_signals``) take them. So Ctrl-C on a terminal (which reaches
     every process of the group) stops each run at its next step with a checkpoint instead of
@@ -577,8 +619,11 @@ def _local_worker_init(stop: Any) -> None:
     pool's stop event (see ``_run_task_local``)."""
     global _STOP
     _STOP = stop
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    if parent is not None:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                         name="ovde-parent-watch").start()
 
 
 def _run_task_local(task: dict[str, Any]) -> dict[str, Any]:
@@ -589,8 +634,20 @@ def _run_task_local(task: dict[str, Any]) -> dict[str, Any]:
     if _STOP is not None and _STOP.is_set():
         return {"run_id": task["run_id"], "status": "failed", "end": _now(),
                 "error": "interrupted before it started; rerun the same command to resume"}
-    return run_task(task, handle_signals=True,
-                    stop_when=_STOP.is_set if _STOP is not None else None)
+    stop = _STOP
+
+    def stop_when() -> bool:
+        return _ORPHANED.is_set() or (stop is not None and stop.is_set())
+
+    _BUSY.set()
+    try:
+        if _ORPHANED.is_set():
+            os._exit(1)
+        return run_task(task, handle_signals=True, stop_when=stop_when)
+    finally:
+        _BUSY.clear()
+        if _ORPHANED.is_set():  # nobody to report to: the run has its checkpoint
+            os._exit(1)
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -603,13 +660,14 @@ class SweepInterrupted(KeyboardInterrupt):
 
 
 class _SignalsToInterrupt:
-    """In the sweep's parent (main thread only): SIGTERM and SIGINT raise SweepInterrupted, so
-    ``kill <pid>`` stops a sweep as Ctrl-C does; the previous handlers come back on exit."""
+    """In the sweep's parent (main thread only): SIGTERM, SIGINT and SIGHUP (a closed terminal
+    or ssh session) raise SweepInterrupted, so ``kill <pid>`` stops a sweep as Ctrl-C does;
+    the previous handlers come back on exit."""
 
     def __enter__(self) -> _SignalsToInterrupt:
         self._old: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
+            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
                 self._old[sig] = signal.signal(sig, self._raise)
         return self
 
@@ -851,7 +909,24 @@ def run_sweep(sweep_dir: str | Path, spec: SweepSpec, *, backend: str = "local",
     if max_retries < 0:
         raise ConfigError(f"--max-retries {max_retries}: must be >= 0")
     ray = _import_ray() if backend == "ray" else None
-    path, plans, old = prepare(sweep_dir, spec)
+    plans = expand(spec)  # bad input is refused before anything is created
+    path = Path(sweep_dir).expanduser().resolve()
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"sweep dir {path}: exists and is not a directory")
+    with RunLock(path) as lock:  # one sweep per directory (RunError naming the holder)
+        old = check_sweep_dir(path, spec)
+        note = lock.stale_message()
+        if note is not None and not quiet:
+            print(note.replace("stale lock", "stale sweep lock"), file=sys.stderr)
+        return _run_locked(path, spec, plans, old, backend=backend, workers=workers,
+                           address=address, max_retries=max_retries, ray=ray,
+                           gpus_per_run=gpus_per_run, quiet=quiet, source=source)
+
+
+def _run_locked(path: Path, spec: SweepSpec, plans: list[RunPlan], old: dict[str, Any] | None,
+                *, backend: str, workers: int | None, address: str | None, max_retries: int,
+                ray: Any, gpus_per_run: float, quiet: bool, source: str | None) -> SweepResult:
+    """``run_sweep`` once the sweep directory's lock is held."""
     (path / RUNS).mkdir(parents=True, exist_ok=True)
     sweep = _Sweep(path, spec, plans, old, backend, quiet, source)
     tasks = sweep.todo()
@@ -880,7 +955,8 @@ def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                initializer=_local_worker_init, initargs=(stop,)) as pool:
+                                initializer=_local_worker_init,
+                                initargs=(stop, os.getpid())) as pool:
         futures = {pool.submit(_run_task_local, t): t["run_id"] for t in tasks}
         pending = set(futures)
         try:

@@ -996,3 +996,40 @@ def test_hostile_yaml_is_refused_in_one_line_and_bounded(tmp_path, capsys, conte
     _one_error_line(capsys.readouterr().err, f"--spec {path}", *needles)
     assert time.monotonic() - t0 < 10
     assert not (tmp_path / "r").exists() and not (tmp_path / "sw").exists()
+
+
+# -- 4: SIGHUP, and a resume command that can be pasted -------------------------------------------
+def test_sighup_stops_a_run_like_sigterm_with_a_pasteable_resume_command(tmp_path):
+    """Issue 26, case 4, with a real SIGHUP (a closed terminal or ssh session): the run
+    writes a checkpoint, prints one line with the resume command (quoted: the path has a
+    space, and the printed command must paste) and exits 129; the lock is gone and the
+    resume continues from the checkpoint. On d403bc1: no message, no checkpoint, a stale
+    lock."""
+    import shlex
+
+    run_dir = tmp_path / "my runs" / "run 1"
+    args = [a if a != "500" else "100000" for a in RUN]
+    proc = subprocess.Popen([sys.executable, "-m", "ovde.cli", "train", "--run-dir",
+                             str(run_dir), *args, "--set", "checkpoint_every=1000"],
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        while not ((run_dir / "metrics.csv").exists()
+                   and len((run_dir / "metrics.csv").read_text().splitlines()) >= 3):
+            assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
+            time.sleep(0.05)
+        assert latest_checkpoint(run_dir / "checkpoints") is None  # the signal's comes next
+        proc.send_signal(signal.SIGHUP)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 128 + signal.SIGHUP, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert "interrupted by SIGHUP" in err, err
+    command = err.split("continue with: ", 1)[1].strip()
+    assert shlex.split(command) == ["ovde", "train", "--resume", str(run_dir)]
+    found = latest_checkpoint(run_dir / "checkpoints")
+    assert found is not None and found[1]["env_steps"] > 200
+    assert not (run_dir / LOCK_NAME).exists()

@@ -471,7 +471,8 @@ def _alive(pid: int) -> bool:
 @pytest.mark.slow
 @pytest.mark.xdist_group("sweep_end_to_end")
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT, signal.SIGHUP],
+                         ids=["SIGTERM", "SIGINT", "SIGHUP"])
 def test_a_signal_to_the_sweep_alone_stops_its_runs_with_a_checkpoint(tmp_path, signum):
     """``kill <sweep pid>`` (the parent only, as a scheduler or ``kill`` sends it): the parent
     forwards SIGTERM to its workers, each run finishes its step and writes a checkpoint, and
@@ -525,3 +526,133 @@ def test_a_signal_to_the_sweep_alone_stops_its_runs_with_a_checkpoint(tmp_path, 
     for r in index.values():
         assert r["status"] == "failed" and r["error"].startswith("interrupted ("), r
     assert not survivors, "a worker outlived the sweep"
+
+
+# -- Reliability II (issue 26): a second sweep, a killed parent ---------------------------------
+LONG_SPEC = {"algos": ["dsac"], "envs": ["ovde/GridChaos-v0"], "seeds": [0],
+             "set": {**TINY, "hidden_sizes": [8, 8]}, "budget": 10_000_000}
+LONG_RUN = "dsac__GridChaos-v0__s0"
+
+
+def _start_long_sweep(tmp_path: Path) -> tuple[subprocess.Popen[str], list[str], Path]:
+    import yaml
+
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(LONG_SPEC))
+    sweep_dir = tmp_path / "sw"
+    cmd = [sys.executable, "-m", "ovde.cli", "sweep", str(sweep_dir), "--spec",
+           str(tmp_path / "s.yaml"), "--workers", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    return proc, cmd, sweep_dir
+
+
+def _wait_for(cond, proc: subprocess.Popen[str], timeout: float = 120) -> None:
+    deadline = time.monotonic() + timeout
+    while not cond():
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.1)
+
+
+def _kill_group(proc: subprocess.Popen[str], *pids: int) -> None:
+    """Leave nothing behind: the sweep's session and the given pids, SIGKILLed."""
+    for target in (lambda: os.killpg(proc.pid, signal.SIGKILL),
+                   *[(lambda p=p: os.kill(p, signal.SIGKILL)) for p in pids]):
+        try:
+            target()
+        except (ProcessLookupError, PermissionError):
+            pass
+    if proc.poll() is None:
+        proc.wait(timeout=10)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_a_second_sweep_on_the_same_directory_is_refused_and_deletes_nothing(tmp_path):
+    """Issue 26, case 2, with two real processes: while the first sweep writes its run, the
+    same command again is refused in one line naming the holder (the sweep directory's lock),
+    and the first's run directory loses nothing (on d403bc1 the second's worker deleted it)."""
+    proc, cmd, sweep_dir = _start_long_sweep(tmp_path)
+    run = sweep_dir / "runs" / LONG_RUN
+    workers: set[int] = set()
+    try:
+        _wait_for(lambda: (run / "metrics.csv").exists() and len(_metrics(run)) >= 2, proc)
+        workers = _children(proc.pid)
+        before = {p.name for p in run.iterdir()}
+        rows = len(_metrics(run))
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2, second.stderr
+        one_error_line(second.stderr, str(sweep_dir), "in use by another ovde process",
+                       f"pid {proc.pid}")
+        assert {p.name for p in run.iterdir()} >= before >= {"config.yaml", "metrics.csv"}
+        assert (run / "config.yaml").exists() and len(_metrics(run)) >= rows
+        assert proc.poll() is None                             # the first goes on
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        _kill_group(proc, *workers)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    found = latest_checkpoint(run / "checkpoints")
+    assert found is not None
+    epochs = [float(r["epoch"]) for r in _metrics(run)]
+    assert epochs == [float(e) for e in range(1, len(epochs) + 1)]   # never restarted
+    assert not (sweep_dir / ".lock").exists() and not (run / ".lock").exists()
+
+
+def test_a_run_directory_held_by_another_process_is_never_cleared(tmp_path):
+    """A run directory with no checkpoint is cleared for a fresh start only by a process that
+    holds its lock: held by another process, the task fails with the holder named and every
+    file stays (on d403bc1 ``run_task`` deleted it before taking any lock)."""
+    run_dir = tmp_path / "runs" / "r"
+    run_dir.mkdir(parents=True)
+    (run_dir / "config.yaml").write_text("algo: dsac\n")
+    (run_dir / "metrics.csv").write_text("epoch\n1\n")
+    code = ("import sys, time; from ovde.runlock import RunLock; "
+            f"RunLock({str(run_dir)!r}).acquire(); print('held', flush=True); time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        cfg = lib.expand(lib.spec_from_dict({**LONG_SPEC, "budget": 300}))[0].config
+        out = lib.run_task({"run_id": "r", "run_dir": str(run_dir), "config": cfg.to_dict()})
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)
+    assert out["status"] == "failed" and "in use by another ovde process" in out["error"]
+    assert f"pid {holder.pid}" in out["error"]
+    assert (run_dir / "config.yaml").read_text() == "algo: dsac\n"
+    assert (run_dir / "metrics.csv").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("sweep_end_to_end")
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_workers_stop_with_a_checkpoint_when_the_sweep_is_sigkilled(tmp_path):
+    """Issue 26, case 3, with a real SIGKILL of the sweep's parent: its worker notices
+    (within a second or two), stops its run at the next step with a checkpoint, releases the
+    run's lock and exits; the rerun resumes from that checkpoint. On d403bc1 the worker
+    trained on and then blocked for good on the pool's pipe."""
+    proc, cmd, sweep_dir = _start_long_sweep(tmp_path)
+    run = sweep_dir / "runs" / LONG_RUN
+    workers: set[int] = set()
+    try:
+        _wait_for(lambda: (run / "metrics.csv").exists() and len(_metrics(run)) >= 2, proc)
+        workers = _children(proc.pid)
+        assert workers
+        worker_pids = {w for w in workers
+                       if "multiprocessing" in Path(f"/proc/{w}/cmdline").read_text()}
+        assert worker_pids, workers
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 30
+        while any(_alive(w) for w in worker_pids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        survivors = {w for w in worker_pids if _alive(w)}
+    finally:
+        _kill_group(proc, *workers)
+    assert not survivors, "a worker outlived its killed parent"
+    found = latest_checkpoint(run / "checkpoints")
+    assert found is not None
+    assert found[1]["env_steps"] >= float(_metrics(run)[-1]["env_steps"])  # the stop's
+    assert not (run / ".lock").exists()
+    index = lib.read_index(sweep_dir)
+    assert index["runs"][LONG_RUN]["status"] in ("pending", "running")  # the dead parent's
