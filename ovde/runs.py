@@ -132,10 +132,19 @@ def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str
                        "a resumed run keeps its own config")
     if state is not None:
         meta_steps = json.loads(state["meta"])["env_steps"]
-        if meta_steps >= saved.total_steps and (run_dir / "summary.json").exists():
+        # A damaged summary.json does not count: the resume rewrites it (docs/runs.md).
+        if meta_steps >= saved.total_steps and _summary_ok(run_dir / "summary.json"):
             raise RunFinished(f"run {run_dir} is already finished ({meta_steps} of "
                               f"{saved.total_steps} steps, summary.json written); nothing to do")
     return saved, state
+
+
+def _summary_ok(path: Path) -> bool:
+    """``path`` holds a JSON object (a summary.json that is not damaged)."""
+    try:
+        return isinstance(json.loads(path.read_text()), dict)
+    except (OSError, ValueError):
+        return False
 
 
 def _q(path: Path | None) -> str:

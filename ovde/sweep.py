@@ -487,7 +487,8 @@ def check_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> dict[str, Any] | None:
         return None
     if not (sweep_dir / INDEX).exists():
         raise ConfigError(f"sweep dir {sweep_dir}: exists, is not empty and has no {INDEX}; "
-                          "choose a new directory")
+                          "if it is this spec's sweep, rebuild the index with the same command "
+                          "and --repair; otherwise choose a new directory")
     old = read_index(sweep_dir)
     new = json.loads(json.dumps(spec.to_dict(), default=str))
     before = _comparable(old.get("spec") or {})
@@ -528,10 +529,13 @@ def _kill_hook(run_id: str) -> list[Any]:
 
 
 def _finished(run_dir: Path) -> dict[str, Any] | None:
+    """The run's summary.json, or None when it has none or it is damaged (not a JSON
+    object): then the run is resumed, which rewrites it."""
     try:
-        return json.loads((run_dir / "summary.json").read_text())
+        data = json.loads((run_dir / "summary.json").read_text())
     except (OSError, ValueError):
         return None
+    return data if isinstance(data, dict) else None
 
 
 def _clear_run_dir(run_dir: Path) -> None:
@@ -1039,6 +1043,71 @@ def _run_ray(ray: Any, sweep: _Sweep, tasks: list[dict[str, Any]], address: str 
             ray.shutdown()
 
 
+# -- repair --------------------------------------------------------------------------------------
+def repair_sweep(sweep_dir: str | Path, spec: SweepSpec, *, source: str | None = None,
+                 quiet: bool = False) -> SweepResult:
+    """Rebuild ``SWEEP_DIR/sweep.json`` from the spec and the intact run directories, and
+    rewrite the damaged ``summary.json`` of every finished run; no run trains.
+
+    For ``ovde sweep SWEEP_DIR <the spec's flags> --repair`` (docs/experiments.md): the index
+    is lost, damaged or stale (its parent was SIGKILLed), or a finished run's summary.json
+    is damaged. Each run directory of the spec is checked: its config.yaml must be the
+    plan's (else ConfigError: the directory belongs to another spec); a run whose last
+    checkpoint reached ``total_steps`` is done, its summary.json rewritten from that
+    checkpoint if it is damaged or missing; any other run is pending (the next sweep resumes
+    it). A directory under ``runs/`` that no run of the spec has is a ConfigError. Holds the
+    sweep directory's lock; a run directory in use is a RunError naming its holder.
+    """
+    from ovde.config import load_config_yaml
+    from ovde.runlock import holder, in_use_error
+
+    plans = expand(spec)
+    path = Path(sweep_dir).expanduser().resolve()
+    runs_dir = path / RUNS
+    if not runs_dir.is_dir():
+        raise ConfigError(f"sweep dir {path}: has no {RUNS}/ folder; nothing to repair")
+    by_id = {p.run_id: p for p in plans}
+    strays = sorted(d.name for d in runs_dir.iterdir() if d.name not in by_id)
+    if strays:
+        raise ConfigError(f"{runs_dir / strays[0]}: no run of this spec has that id "
+                          f"({len(strays)} such); repair with the sweep's own spec")
+    with RunLock(path):
+        old: dict[str, Any] | None = None
+        try:
+            old = read_index(path)
+        except ConfigError:
+            pass  # lost or damaged: rebuilt below
+        for plan in plans:
+            run_dir = runs_dir / plan.run_id
+            if not (run_dir / "config.yaml").is_file():
+                continue
+            if (busy := holder(run_dir)) is not None:
+                raise in_use_error(run_dir, busy)
+            if load_config_yaml(run_dir / "config.yaml") != plan.config.resolved():
+                raise ConfigError(f"{run_dir / 'config.yaml'}: not the config of run "
+                                  f"{plan.run_id} in this spec; repair with the sweep's own "
+                                  "spec")
+            found = latest_checkpoint(run_dir / "checkpoints")
+            if (found is not None and found[1]["env_steps"] >= plan.config.total_steps
+                    and _finished(run_dir) is None):
+                from ovde.errors import RunFinished
+
+                if not quiet:
+                    print(f"[ovde sweep] {plan.run_id}: rewriting its summary.json from "
+                          f"{found[0].name}", file=sys.stderr)
+                try:  # resumes at its end: writes the summary and figures, trains nothing
+                    train_run(None, run_dir, resume=True, progress="none")
+                except RunFinished:
+                    pass
+        new = json.loads(json.dumps(spec.to_dict(), default=str))
+        keep = old if old is not None and _comparable(old.get("spec") or {}) == \
+            _comparable(new) else None
+        sweep = _Sweep(path, spec, plans, keep, (keep or {}).get("backend", "local"), True,
+                       source)
+        sweep.index["repaired"] = _now()
+        return sweep.close()
+
+
 def summarize(result: SweepResult) -> str:
     """The sweep's last line."""
     c = result.counts
@@ -1050,7 +1119,8 @@ def summarize(result: SweepResult) -> str:
 __all__ = [
     "DEFAULT_SEEDS", "FORMAT", "INDEX", "KILL_ENV", "RunPlan", "SweepResult", "SweepSpec",
     "check_sweep_dir", "describe_suite", "expand", "load_spec_file", "load_suite",
-    "parse_seeds", "prepare", "read_index", "run_sweep", "run_task", "spec_from_dict",
+    "parse_seeds", "prepare", "read_index", "repair_sweep", "run_sweep", "run_task",
+    "spec_from_dict",
     "spec_with_flags", "suite_names", "summarize", "write_index",
 ]
 

@@ -1033,3 +1033,30 @@ def test_sighup_stops_a_run_like_sigterm_with_a_pasteable_resume_command(tmp_pat
     found = latest_checkpoint(run_dir / "checkpoints")
     assert found is not None and found[1]["env_steps"] > 200
     assert not (run_dir / LOCK_NAME).exists()
+
+
+# -- ovde table: unfinished runs, symlinked run directories --------------------------------------
+def test_table_notes_unfinished_runs_and_follows_symlinked_run_directories(tmp_path, capsys):
+    """An unfinished run is named on stderr (and left out with --finished-only), not
+    averaged in silently; run directories reached through a symlink are found (on d403bc1:
+    "no run directories below it")."""
+    runs = tmp_path / "real"
+    for seed in (0, 1):
+        assert main(["train", *SMALL, "--seed", str(seed), "--run-dir",
+                     str(runs / f"s{seed}")]) == 0
+    (runs / "s1" / "summary.json").unlink()                  # as if stopped at its end ...
+    cfg = (runs / "s1" / "config.yaml").read_text()          # ... of a longer run
+    (runs / "s1" / "config.yaml").write_text(cfg.replace("total_steps: 300",
+                                                         "total_steps: 1000"))
+    study = tmp_path / "study"
+    study.mkdir()
+    (study / "runs").symlink_to(runs)
+    (runs / "loop").symlink_to(study)                         # a cycle is walked once
+    capsys.readouterr()
+    assert main(["table", str(study), "--out", str(tmp_path / "t1")]) == 0
+    err = capsys.readouterr().err
+    assert "s1 is unfinished (300 of 1000 env steps): averaged over the epochs it has" in err
+    assert "(2 runs)" in err
+    assert main(["table", str(study), "--out", str(tmp_path / "t2"), "--finished-only"]) == 0
+    err = capsys.readouterr().err
+    assert "left out (--finished-only)" in err and "(1 runs)" in err

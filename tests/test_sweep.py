@@ -656,3 +656,64 @@ def test_workers_stop_with_a_checkpoint_when_the_sweep_is_sigkilled(tmp_path):
     assert not (run / ".lock").exists()
     index = lib.read_index(sweep_dir)
     assert index["runs"][LONG_RUN]["status"] in ("pending", "running")  # the dead parent's
+
+
+# -- Reliability II, case 6: a damaged summary.json, a lost sweep.json ---------------------------
+REPAIR_SPEC = {"algos": ["dsac"], "envs": ["ovde/GridChaos-v0"], "seeds": [0, 1],
+               "set": {**TINY, "hidden_sizes": [8, 8]}, "budget": 200}
+REPAIR_RUNS = ["dsac__GridChaos-v0__s0", "dsac__GridChaos-v0__s1"]
+
+
+def test_a_damaged_summary_and_a_lost_index_are_repaired(tmp_path, capsys):
+    """Issue 26, case 6. A finished run whose summary.json is damaged: the sweep's rerun
+    rewrites it from the run's last checkpoint (on d403bc1 the run failed on every rerun),
+    ``ovde table`` leaves that run out with a note instead of refusing the study, and
+    ``ovde sweep ... --repair`` rewrites it with no training. A lost sweep.json: the rerun
+    says to use --repair, which rebuilds it from the intact run directories."""
+    import yaml
+
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(REPAIR_SPEC))
+    sw = tmp_path / "sw"
+    cmd = ["sweep", str(sw), "--spec", str(tmp_path / "s.yaml"), "--workers", "1", "--quiet"]
+    assert main(cmd) == 0
+    summary = sw / "runs" / REPAIR_RUNS[0] / "summary.json"
+    good = json.loads(summary.read_text())
+    summary.write_text('{"algo": "ds')                       # damaged
+    assert main(cmd) == 0                                     # the rerun repairs it
+    assert json.loads(summary.read_text())["env_steps"] == good["env_steps"] == 200
+    capsys.readouterr()
+
+    summary.write_text("[]")                                  # damaged again
+    assert main(["table", str(sw), "--out", str(tmp_path / "tab")]) == 0
+    err = capsys.readouterr().err
+    assert f"{summary}: expected a JSON object; left out" in err and "--repair" in err
+    assert "(1 runs)" in err
+
+    (sw / "sweep.json").unlink()                              # lost
+    rows = {r: _metrics(sw / "runs" / r) for r in REPAIR_RUNS}
+    assert main(cmd) == 2
+    _one_error_line(capsys, "has no sweep.json", "--repair")
+    assert main([*cmd, "--repair"]) == 0
+    index = lib.read_index(sw)
+    assert list(index["runs"]) == REPAIR_RUNS
+    assert all(r["status"] == "done" for r in index["runs"].values())
+    assert json.loads(summary.read_text())["env_steps"] == 200
+    assert {r: _metrics(sw / "runs" / r) for r in REPAIR_RUNS} == rows  # nothing retrained
+    assert main(cmd) == 0                                     # the sweep goes on as before
+    assert "2 done (2 already finished)" in capsys.readouterr().out
+
+
+def test_repair_refuses_a_run_directory_of_another_spec(tmp_path, capsys):
+    import yaml
+
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(REPAIR_SPEC))
+    sw = tmp_path / "sw"
+    cmd = ["sweep", str(sw), "--spec", str(tmp_path / "s.yaml"), "--workers", "1", "--quiet"]
+    assert main(cmd) == 0
+    (sw / "sweep.json").unlink()
+    assert main([*cmd, "--budget", "300", "--repair"]) == 2
+    _one_error_line(capsys, "config.yaml: not the config of run", "own spec")
+    (sw / "runs" / "stray").mkdir()
+    assert main([*cmd, "--repair"]) == 2
+    _one_error_line(capsys, "stray: no run of this spec has that id")
+    assert not (sw / "sweep.json").exists()

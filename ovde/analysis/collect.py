@@ -20,9 +20,11 @@ setting's label even where all runs share them (``ovde/GridChaos-v0 noise=A``).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
+import shlex
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,6 +99,9 @@ class Study:
     """Run directories without a finished epoch (metrics.csv has only its header)."""
     varies_within: frozenset[tuple[str, str]] = field(default=frozenset())
     """(algo, variant key) pairs whose key takes several values among that algo's runs."""
+    notes: tuple[str, ...] = field(default=())
+    """One line each about a run that is unfinished or whose summary.json is damaged (the
+    commands print them on stderr)."""
 
     def setting_of(self, run: Run, exclude: Iterable[str] = ()) -> tuple[tuple[str, Any], ...]:
         ex = set(exclude)
@@ -197,7 +202,13 @@ def find_run_dirs(root: str | Path) -> list[Path]:
     if not root.is_dir():
         raise ConfigError(f"sweep directory {root}: not a directory")
     found: list[Path] = []
-    for dirpath, dirnames, filenames in os.walk(root):
+    seen: set[str] = set()  # symlinked folders are followed, each real folder once
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=True):
+        real = os.path.realpath(dirpath)
+        if real in seen:
+            dirnames[:] = []
+            continue
+        seen.add(real)
         if "config.yaml" in filenames and "metrics.csv" in filenames:
             found.append(Path(dirpath))
             dirnames[:] = []
@@ -280,16 +291,30 @@ def read_metrics(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
+class DamagedSummary(ConfigError):
+    """A summary.json that cannot be read or is not a JSON object."""
+
+
 def read_summary(path: Path) -> dict[str, Any] | None:
     if not path.exists():
         return None
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+        raise DamagedSummary(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a JSON object")
+        raise DamagedSummary(f"{path}: expected a JSON object")
     return data
+
+
+def _unfinished(run: Run) -> str | None:
+    """Why ``run`` is not finished (no summary.json and fewer env steps than its
+    total_steps), or None."""
+    total = run.config.get("total_steps")
+    steps = float(run.metrics["env_steps"][-1]) if run.epochs else 0.0
+    if run.summary is None and isinstance(total, int) and steps < total:
+        return f"unfinished ({steps:.0f} of {total} env steps)"
+    return None
 
 
 def read_run(path: str | Path) -> Run:
@@ -298,21 +323,36 @@ def read_run(path: str | Path) -> Run:
                read_summary(p / "summary.json"))
 
 
-def load_study(root: str | Path) -> Study:
+def load_study(root: str | Path, finished_only: bool = False) -> Study:
     """Read every run directory below ``root`` and find the setting and variant keys.
 
     Runs without a finished epoch are left out (``Study.skipped``); ConfigError if no run has
-    one, or if two runs share setting, algorithm and seed (a sweep holds each run once).
+    one, or if two runs share setting, algorithm and seed (a sweep holds each run once). A
+    run whose summary.json is damaged is left out with a note naming the repair; an
+    unfinished run gets a note, and with ``finished_only`` is left out too.
     """
     runs: list[Run] = []
     skipped: list[Run] = []
+    notes: list[str] = []
     for d in find_run_dirs(root):
-        run = read_run(d)
+        try:
+            run = read_run(d)
+        except DamagedSummary as exc:
+            notes.append(f"{exc}; left out (rewrite it: ovde train --resume "
+                         f"{shlex.quote(str(d))}, or for a sweep: ovde sweep ... --repair)")
+            continue
+        why = _unfinished(run) if run.epochs > 0 else None
+        if why is not None:
+            notes.append(f"{d} is {why}: " + ("left out (--finished-only)" if finished_only
+                                              else "averaged over the epochs it has"))
+            if finished_only:
+                continue
         (runs if run.epochs > 0 else skipped).append(run)
     if not runs:
         raise ConfigError(f"sweep directory {root}: none of its {len(skipped)} run "
                           "directories has a finished epoch yet")
-    study = describe(runs, skipped=[r.path for r in skipped])
+    study = dataclasses.replace(describe(runs, skipped=[r.path for r in skipped]),
+                                notes=tuple(notes))
     seen: dict[tuple[Any, ...], Path] = {}
     for run in study.runs:
         ident = (study.setting_of(run), study.algorithm_of(run), run.seed)

@@ -90,6 +90,8 @@ def main(args: argparse.Namespace) -> int:
     paths = figures.plot(study, args.kind, out, smooth=args.smooth, key=args.key,
                          metric=args.metric, last=args.last, spread_kind=args.spread,
                          start=args.start, stop=args.stop)
+    for note in study.notes:
+        print(f"ovde: note: {note}", file=sys.stderr)
     for path in study.skipped:
         print(f"ovde: note: {path} has no finished epoch yet; left out", file=sys.stderr)
     print(f"wrote {', '.join(str(p) for p in paths)} ({len(study.runs)} runs)")

@@ -93,6 +93,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--gpus-per-run", type=float, default=1.0, metavar="G",
                    help="Ray: GPUs per run with --device cuda, fractions share one "
                         "(default: 1)")
+    p.add_argument("--repair", action="store_true",
+                   help="train nothing: rebuild SWEEP_DIR/sweep.json from this spec and the "
+                        "intact run directories, and rewrite the damaged summary.json of "
+                        "finished runs (default: off)")
     p.add_argument("--dry-run", action="store_true",
                    help="validate and list the runs, write nothing (default: off)")
     p.add_argument("--quiet", action="store_true",
@@ -114,6 +118,10 @@ def main(args: argparse.Namespace) -> int:
     spec = lib.spec_with_flags(base, algos=args.algos, envs=args.envs, seeds=args.seeds,
                                preset=args.preset, grid=args.grid, sets=args.overrides,
                                budget=args.budget, device=args.device)
+    if args.repair:
+        result = lib.repair_sweep(args.sweep_dir, spec, source=source, quiet=args.quiet)
+        print(f"repaired: {lib.summarize(result)}")
+        return 0
     if args.dry_run:
         path, plans, old = lib.prepare(args.sweep_dir, spec)
         for plan in plans:

@@ -52,6 +52,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "sqrt(seeds)) (default: std)")
     p.add_argument("--reps", type=int, default=2000, metavar="R",
                    help="bootstrap replications of the IQM and PI intervals (default: 2000)")
+    p.add_argument("--finished-only", action="store_true",
+                   help="leave out runs that have not reached their total_steps (default: "
+                        "average each over the epochs it has, with a note naming it)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of the bootstrap's random generator (default: 0)")
 
@@ -66,7 +69,7 @@ def main(args: argparse.Namespace) -> int:
     if args.metric is not None:
         tables.check_choice("--metric", args.metric, tables.METRICS)
     tables.check_choice("--spread", args.spread, tables.SPREADS)
-    study = collect.load_study(args.sweep)
+    study = collect.load_study(args.sweep, finished_only=args.finished_only)
     rows = tables.results(study, args.metric, args.last, args.spread)
     text = {"results.md": tables.results_markdown(rows, args.spread, args.last),
             "results.csv": tables.results_csv(rows, study, args.spread),
@@ -91,6 +94,8 @@ def main(args: argparse.Namespace) -> int:
     print(tables.results_markdown(rows, args.spread, args.last))
     print(text["iqm.md"])
     print(text["pi.md"], end="")
+    for note in study.notes:
+        print(f"ovde: note: {note}", file=sys.stderr)
     for path in study.skipped:
         print(f"ovde: note: {path} has no finished epoch yet; left out", file=sys.stderr)
     print(f"ovde: wrote {', '.join(text)} to {out} ({len(study.runs)} runs)", file=sys.stderr)
