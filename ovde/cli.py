@@ -3,7 +3,9 @@
 Each subcommand is a module of ``ovde.commands`` with ``add_parser(subparsers)`` and
 ``main(args) -> int``; building the parsers imports no torch, so ``--help`` is fast. Errors
 print one line, ``ovde: error: ...``, on stderr and exit 2 (bad input), 3 (training went
-non-finite); SIGINT/SIGTERM/SIGHUP write a checkpoint and exit 130/143/129.
+non-finite); SIGINT/SIGTERM/SIGHUP write a checkpoint and exit 130/143/129. Any OSError
+(a run directory whose parent is a file, a read-only or full file system, a name too long,
+a dangling symlink, ...) is one line naming the file, exit 2.
 """
 
 from __future__ import annotations
@@ -47,6 +49,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ovde: {exc}", file=sys.stderr)
         return 128 + int(exc.signum if exc.signum in (signal.SIGINT, signal.SIGTERM,
                                                       signal.SIGHUP) else signal.SIGINT)
+    except OSError as exc:  # the file system refused: one line naming the file, nothing lost
+        print(f"ovde: error: {os_error_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:  # Ctrl-C before a run's own handler is installed (start-up)
+        print(f"ovde: interrupted during start-up of ovde {args.command}, before its first "
+              "training step", file=sys.stderr)
+        return 128 + signal.SIGINT
+
+
+def os_error_line(exc: OSError) -> str:
+    """``<file>: <reason>`` for an OSError (both files of a rename; the errno's name when
+    the error has no text)."""
+    import errno
+
+    reason = exc.strerror or (errno.errorcode.get(exc.errno or 0) if exc.errno else None) \
+        or str(exc) or type(exc).__name__
+    files = [str(f) for f in (exc.filename, exc.filename2) if f is not None]
+    return f"{' -> '.join(files)}: {reason}" if files else f"{reason}"
 
 
 if __name__ == "__main__":

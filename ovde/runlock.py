@@ -18,9 +18,11 @@ older mounts lock per machine only).
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import socket
+import stat
 import time
 from pathlib import Path
 from typing import Any
@@ -76,21 +78,54 @@ def _try_lock(fd: int, tries: int = 5, wait_s: float = 0.02) -> bool:
     return False
 
 
+_OPEN_FLAGS = os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+"""A lock file is never followed through a symlink, and opening a FIFO put in its place does
+not block."""
+
+
+def _regular(fd: int, path: Path) -> None:
+    """RunError unless ``fd`` is a regular file (a FIFO, socket or device named like the lock
+    file is refused, not waited on)."""
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = "a directory" if stat.S_ISDIR(mode) else "not a regular file"
+        raise RunError(f"{path}: the run's lock file is {kind}; remove it if no ovde process "
+                       "runs there")
+
+
+def _open_lock(path: Path, flags: int) -> int:
+    """``os.open`` of a lock file, with a one-line RunError for a directory or a symlink in
+    its place."""
+    try:
+        fd = os.open(path, flags | _OPEN_FLAGS, 0o644)
+    except IsADirectoryError:
+        raise RunError(f"{path}: the run's lock file is a directory; remove it if no ovde "
+                       "process runs there") from None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise RunError(f"{path}: the run's lock file is a symlink; remove it if no ovde "
+                           "process runs there") from None
+        raise
+    _regular(fd, path)
+    return fd
+
+
 def holder(run_dir: Path) -> dict[str, Any] | None:
     """The record of the process that holds ``run_dir``'s lock now, or None (no lock file, or
-    a stale one). Creates nothing."""
+    a stale one). Creates nothing; RunError when the lock file is not a regular file."""
     path = Path(run_dir) / LOCK_NAME
     if fcntl is None:  # pragma: no cover
         return None
     try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
+        fd = _open_lock(path, os.O_RDONLY)
+    except (FileNotFoundError, NotADirectoryError):
         return None
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
         except BlockingIOError:
-            return _read(fd) or {"pid": "?", "host": "?"}
+            return _read(fd)
         fcntl.flock(fd, fcntl.LOCK_UN)
         return None
     finally:
@@ -98,6 +133,10 @@ def holder(run_dir: Path) -> dict[str, Any] | None:
 
 
 def in_use_error(run_dir: Path, info: dict[str, Any]) -> RunError:
+    if "pid" not in info:  # locked, but no ovde record in the file
+        return RunError(f"{run_dir / LOCK_NAME} is locked by a process that is not ovde (the "
+                        "file holds no ovde record); stop that process, or choose another "
+                        "directory")
     return RunError(f"{run_dir} is in use by another ovde process ({_describe(info)}); wait "
                     "for it to finish or stop it, or choose another directory")
 
@@ -121,7 +160,7 @@ class RunLock:
             self.run_dir.mkdir(parents=True)
             self.created_dir = True
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = _open_lock(self.path, os.O_RDWR | os.O_CREAT)
             if not _try_lock(fd):
                 info = _read(fd)
                 os.close(fd)

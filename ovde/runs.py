@@ -139,6 +139,13 @@ def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str
     return saved, state
 
 
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def _summary_ok(path: Path) -> bool:
     """``path`` holds a JSON object (a summary.json that is not damaged)."""
     try:
@@ -315,7 +322,8 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
                 raise RunInterrupted(stop.signum or signal.SIGINT, trainer.env_steps, out_dir)
         if ckpt is not None and out_dir is not None:
             ckpt.save(trainer)
-            write_json_atomic(out_dir / "summary.json", summary(trainer))
+            write_json_atomic(out_dir / "summary.json", {  # the hash: ovde table checks it
+                **summary(trainer), "config_sha256": file_sha256(out_dir / "config.yaml")})
             from ovde import plots
 
             cfg = trainer.config

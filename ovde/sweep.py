@@ -28,6 +28,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import json
+import math
 import multiprocessing
 import os
 import re
@@ -73,6 +74,8 @@ side by side beat the same two runs one after another at two threads on this mac
 SPEC_KEYS = ("description", "preset", "algos", "envs", "seeds", "grid", "set", "budget")
 """The keys a spec (YAML file or suite) may have."""
 STATUSES = ("pending", "running", "done", "failed")
+MAX_RUNS = 100_000
+"""The most runs one sweep may have (a grid typed wrong can ask for 10**12)."""
 
 KILL_ENV = "OVDE_SWEEP_TEST_KILL_DIR"
 """Test hook: when set to a folder, a run whose epoch ``E`` just ended (metrics.csv written,
@@ -152,6 +155,8 @@ def parse_seeds(text: Any) -> tuple[int, ...]:
             lo, hi = int(m.group(1)), int(m.group(2))
             if hi < lo:
                 raise bad
+            if hi - lo + 1 > MAX_RUNS:  # before the range is built
+                raise ConfigError(f"seeds={text!r}: {hi - lo + 1} seeds; at most {MAX_RUNS}")
             return tuple(range(lo, hi + 1))
         parts = [p.strip() for p in text.split(",")]
         if not all(re.fullmatch(r"\d+", p) for p in parts):
@@ -390,6 +395,13 @@ def expand(spec: SweepSpec) -> list[RunPlan]:
     ``total_steps``. Raises ConfigError for an unknown preset, algorithm, env or setting, a
     bad value, a budget without updates, or two runs with one id.
     """
+    n = len(spec.seeds) * len(spec.envs) * len(spec.algos) * math.prod(
+        len(v) for v in spec.grid.values())
+    if n > MAX_RUNS:  # before any list of them is built
+        raise ConfigError(f"the spec has {n} runs ({len(spec.algos)} algos x {len(spec.envs)} "
+                          f"envs x {len(spec.seeds)} seeds x the grid's "
+                          f"{' x '.join(str(len(v)) for v in spec.grid.values()) or '1'}); "
+                          f"at most {MAX_RUNS} in one sweep")
     for algo in spec.algos:  # every name first, before any run's other settings
         Config(algo=algo).validate()
     base = Config().to_dict()

@@ -1060,3 +1060,169 @@ def test_table_notes_unfinished_runs_and_follows_symlinked_run_directories(tmp_p
     assert main(["table", str(study), "--out", str(tmp_path / "t2"), "--finished-only"]) == 0
     err = capsys.readouterr().err
     assert "left out (--finished-only)" in err and "(1 runs)" in err
+
+
+# -- OSError on the run directory or its lock: one line naming the file, exit 2 -----------------
+def _no_lock_holder_proc(lock: Path) -> subprocess.Popen[str]:
+    """A process that is not ovde holding an flock on ``lock`` (the file stays empty)."""
+    code = ("import fcntl, sys, time; f = open(sys.argv[1], 'w'); "
+            "fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(lock)], stdout=subprocess.PIPE,
+                            text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
+    return proc
+
+
+def _fail_for(monkeypatch, fn_owner: Any, name: str, match: str, err: int) -> None:
+    """Make ``fn_owner.name(path, ...)`` raise OSError ``err`` for paths containing
+    ``match`` (what the kernel raises, below ovde's code)."""
+    real = getattr(fn_owner, name)
+
+    def fake(path: Any, *a: Any, **k: Any) -> Any:
+        if match in str(path):
+            raise OSError(err, os.strerror(err), str(path))
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(fn_owner, name, fake)
+
+
+@pytest.mark.parametrize("case", ["parent is a file", "name too long", "dangling symlink",
+                                  "lock is a directory", "lock is a FIFO", "lock held by "
+                                  "a process that is not ovde", "read-only file system",
+                                  "disk full at the lock", "unreadable checkpoint"])
+def test_os_errors_on_the_run_dir_or_its_lock_are_one_line(tmp_path, capsys, monkeypatch,
+                                                           reference, case):
+    """Issue 26, the OSError class: each is one line naming the file, exit 2, within seconds
+    (a FIFO in the lock's place hung ``ovde train`` on d403bc1; the others were tracebacks),
+    and nothing already there is changed."""
+    run_dir = tmp_path / "run"
+    args = ["train", *SMALL, "--run-dir"]
+    needles: list[str] = []
+    proc = None
+    before: dict[str, bytes] = {}
+    if case == "parent is a file":
+        (tmp_path / "file").write_text("x")
+        run_dir = tmp_path / "file" / "run"
+        needles = [str(run_dir), "Not a directory"]
+    elif case == "name too long":
+        run_dir = tmp_path / ("x" * 300)
+        needles = ["x" * 300, "File name too long"]
+    elif case == "dangling symlink":
+        run_dir.symlink_to(tmp_path / "nowhere" / "deeper")
+        needles = [str(run_dir)]
+    elif case == "lock is a directory":
+        (run_dir / LOCK_NAME).mkdir(parents=True)
+        needles = [f"{run_dir / LOCK_NAME}: the run's lock file is a directory"]
+    elif case == "lock is a FIFO":
+        run_dir.mkdir()
+        os.mkfifo(run_dir / LOCK_NAME)
+        needles = [f"{run_dir / LOCK_NAME}: the run's lock file is not a regular file"]
+    elif case.startswith("lock held"):
+        run_dir.mkdir()
+        proc = _no_lock_holder_proc(run_dir / LOCK_NAME)
+        needles = ["is locked by a process that is not ovde"]
+    elif case == "read-only file system":
+        _fail_for(monkeypatch, os, "mkdir", str(run_dir), errno.EROFS)
+        needles = [str(run_dir), "Read-only file system"]
+    elif case == "disk full at the lock":
+        _fail_for(monkeypatch, os, "open", LOCK_NAME, errno.ENOSPC)
+        needles = [str(run_dir / LOCK_NAME), "No space left on device"]
+    else:  # unreadable checkpoint
+        run_dir = _stopped_copy(tmp_path, reference)
+        before = _snapshot(tmp_path)
+        real = Path.read_bytes
+
+        def read_bytes(self: Path) -> bytes:
+            if self.suffix == ".pt":
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
+            return real(self)
+
+        monkeypatch.setattr(Path, "read_bytes", read_bytes)
+        args = ["train", "--quiet", "--resume"]
+        needles = [".pt", "Permission denied"]
+    if case != "unreadable checkpoint":
+        before = _snapshot(tmp_path)
+    try:
+        if case == "lock is a FIFO":  # in a process of its own: d403bc1 blocks on the FIFO
+            res = subprocess.run([sys.executable, "-m", "ovde.cli", *args, str(run_dir)],
+                                 capture_output=True, text=True, timeout=60)
+            code, err = res.returncode, res.stderr
+        else:
+            code, err = main([*args, str(run_dir)]), capsys.readouterr().err
+    finally:
+        if proc is not None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert code == 2, err
+    _one_error_line(err, *needles)
+    monkeypatch.undo()
+    assert _snapshot(tmp_path) == before
+
+
+# -- table / plot / inspect: a read-only study, oversized requests; an edited config.yaml ------
+def _finished_study(tmp_path: Path) -> Path:
+    study = tmp_path / "study"
+    for seed in (0, 1):
+        assert main(["train", *SMALL, "--seed", str(seed), "--run-dir",
+                     str(study / f"s{seed}")]) == 0
+    return study
+
+
+def test_read_only_study_and_oversized_requests_are_one_line(tmp_path, capsys, monkeypatch):
+    """``ovde table`` / ``plot`` / ``inspect`` on a study that cannot be written: one line
+    naming the file and --out (on d403bc1 a traceback); ``inspect --grid`` beyond 1000 and a
+    sweep of more than MAX_RUNS runs are refused before anything is allocated."""
+    study = _finished_study(tmp_path)
+    capsys.readouterr()
+    before = _snapshot(study)
+    for cmd, sub in ((["table"], "tables"), (["plot", "--kind", "curves"], "figures")):
+        _fail_for(monkeypatch, os, "mkdir", str(study / sub), errno.EROFS)
+        assert main([*cmd, str(study)]) == 2
+        _one_error_line(capsys.readouterr().err, str(study / sub), "Read-only file system",
+                        "--out DIR")
+    _fail_for(monkeypatch, os, "mkdir", str(study / "s0" / "inspect"), errno.EROFS)
+    assert main(["inspect", str(study / "s0"), "--figure", "actions"]) == 2
+    _one_error_line(capsys.readouterr().err, str(study / "s0" / "inspect"), "--out DIR")
+    monkeypatch.undo()
+    assert _snapshot(study) == before
+    t0 = time.monotonic()
+    for grid in ("0", "1001", str(10**12)):
+        assert main(["inspect", str(study / "s0"), "--figure", "uncertainty-map",
+                     "--grid", grid]) == 2
+        _one_error_line(capsys.readouterr().err, f"--grid {grid}: must be in 1..1000")
+    axes = [f"--grid=ovd.beta={','.join(str(i) for i in range(100))}"] * 1 + [
+        f"--grid=ovd.c={','.join(str(i + 1) for i in range(100))}",
+        f"--grid=lr={','.join(str(i + 1) for i in range(100))}"]
+    assert main(["sweep", str(tmp_path / "sw"), "--algos", "ovde_g", *axes, "--dry-run"]) == 2
+    _one_error_line(capsys.readouterr().err, "the spec has 5000000 runs", "at most 100000")
+    assert main(["sweep", str(tmp_path / "sw"), "--algos", "dsac", "--seeds", "0-99999999999",
+                 "--dry-run"]) == 2
+    _one_error_line(capsys.readouterr().err, "100000000000 seeds; at most 100000")
+    assert time.monotonic() - t0 < 30
+
+
+def test_a_config_yaml_edited_after_the_run_finished_is_not_believed(tmp_path, capsys):
+    """summary.json records the SHA-256 of the config.yaml the run finished with; ``ovde
+    table`` leaves out a run whose config.yaml changed since, with a note."""
+    study = _finished_study(tmp_path)
+    cfg = study / "s1" / "config.yaml"
+    cfg.write_text(cfg.read_text().replace("gamma: 0.99", "gamma: 0.5"))
+    capsys.readouterr()
+    assert main(["table", str(study), "--out", str(tmp_path / "t")]) == 0
+    err = capsys.readouterr().err
+    assert f"{cfg} was changed after the run finished" in err and "(1 runs)" in err
+
+
+def test_ctrl_c_during_start_up_is_one_line(tmp_path, capsys, monkeypatch):
+    """Ctrl-C before the run's own handler is installed (while the env and networks are
+    built): one line, exit 130, no traceback (d403bc1 printed 40 lines)."""
+    import ovde.trainer
+
+    def interrupted(*_a: Any, **_k: Any) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ovde.trainer.Trainer, "__init__", interrupted)
+    assert main(["train", *SMALL, "--run-dir", str(tmp_path / "r")]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("ovde: interrupted during start-up"), err
+    assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())

@@ -307,6 +307,20 @@ def read_summary(path: Path) -> dict[str, Any] | None:
     return data
 
 
+def _edited_config(run: Run) -> bool:
+    """config.yaml differs from the one the run finished with (summary.json's
+    ``config_sha256``; summaries written before it was recorded are not checked)."""
+    import hashlib
+
+    want = (run.summary or {}).get("config_sha256")
+    if not isinstance(want, str):
+        return False
+    try:
+        return hashlib.sha256((run.path / "config.yaml").read_bytes()).hexdigest() != want
+    except OSError:
+        return True
+
+
 def _unfinished(run: Run) -> str | None:
     """Why ``run`` is not finished (no summary.json and fewer env steps than its
     total_steps), or None."""
@@ -340,6 +354,11 @@ def load_study(root: str | Path, finished_only: bool = False) -> Study:
         except DamagedSummary as exc:
             notes.append(f"{exc}; left out (rewrite it: ovde train --resume "
                          f"{shlex.quote(str(d))}, or for a sweep: ovde sweep ... --repair)")
+            continue
+        if _edited_config(run):
+            notes.append(f"{d / 'config.yaml'} was changed after the run finished (its "
+                         "SHA-256 is not summary.json's config_sha256); left out (the run's "
+                         "own config is in its checkpoint)")
             continue
         why = _unfinished(run) if run.epochs > 0 else None
         if why is not None:

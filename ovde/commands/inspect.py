@@ -55,7 +55,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="actions on envs without compass moves: the change of each action "
                         "entry (default: 0.5)")
     p.add_argument("--grid", type=int, default=50, metavar="N",
-                   help="uncertainty-map: cells per axis (default: 50, the visit grid's)")
+                   help="uncertainty-map: cells per axis, 1..1000 (default: 50, the visit "
+                        "grid's)")
     p.add_argument("--from", dest="start", type=int, default=None, metavar="N",
                    help="visits: from after env step N, a multiple of the run's "
                         "visit_window (default: 0)")
@@ -68,14 +69,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="where the files go (default: RUN_DIR/inspect)")
 
 
+GRID_MAX = 1000
+"""The largest ``--grid``: a 1000 x 1000 map is a million critic evaluations."""
+
+
 def main(args: argparse.Namespace) -> int:
     from ovde.analysis.inspect import inspect_run
     from ovde.analysis.tables import check_choice
+    from ovde.commands import writes_to
+    from ovde.config import ConfigError
 
     check_choice("--figure", args.figure, FIGURES)
-    paths = inspect_run(Path(args.run_dir), args.figure, args.out, checkpoint=args.checkpoint,
-                        state=args.state, actions=args.actions, start=args.start,
-                        stop=args.stop, perturbation=args.perturbation, grid=args.grid,
-                        seed=args.seed)
+    if not 1 <= args.grid <= GRID_MAX:  # before anything is read or allocated
+        raise ConfigError(f"--grid {args.grid}: must be in 1..{GRID_MAX} (cells per axis; "
+                          f"{GRID_MAX}**2 states is the most one map evaluates)")
+    out = Path(args.out) if args.out is not None else Path(args.run_dir) / "inspect"
+    with writes_to(out, args.out is not None):
+        paths = inspect_run(Path(args.run_dir), args.figure, args.out,
+                            checkpoint=args.checkpoint, state=args.state,
+                            actions=args.actions, start=args.start, stop=args.stop,
+                            perturbation=args.perturbation, grid=args.grid, seed=args.seed)
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0

@@ -87,9 +87,12 @@ def main(args: argparse.Namespace) -> int:
         from ovde.config import ConfigError
 
         raise ConfigError(f"--out {out}: exists and is not a directory")
-    paths = figures.plot(study, args.kind, out, smooth=args.smooth, key=args.key,
-                         metric=args.metric, last=args.last, spread_kind=args.spread,
-                         start=args.start, stop=args.stop)
+    from ovde.commands import writes_to
+
+    with writes_to(out, args.out is not None):
+        paths = figures.plot(study, args.kind, out, smooth=args.smooth, key=args.key,
+                             metric=args.metric, last=args.last, spread_kind=args.spread,
+                             start=args.start, stop=args.stop)
     for note in study.notes:
         print(f"ovde: note: {note}", file=sys.stderr)
     for path in study.skipped:

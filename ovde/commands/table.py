@@ -88,9 +88,12 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else Path(args.sweep) / "tables"
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    for name, content in text.items():
-        (out / name).write_text(content)
+    from ovde.commands import writes_to
+
+    with writes_to(out, args.out is not None):
+        out.mkdir(parents=True, exist_ok=True)
+        for name, content in text.items():
+            (out / name).write_text(content)
     print(tables.results_markdown(rows, args.spread, args.last))
     print(text["iqm.md"])
     print(text["pi.md"], end="")
