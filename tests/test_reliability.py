@@ -818,6 +818,10 @@ def test_the_table_in_docs_runs_md_names_real_tests():
     table = text[text.index("| # | condition |"):]
     rows = [r for r in table.splitlines() if re.match(r"\| \d+ \|", r)]
     assert len(rows) >= 30
+    assert [int(r.split("|")[1]) for r in rows] == list(range(1, len(rows) + 1))
+    stated = re.search(r"The table below lists\s+(\d+) conditions", text)
+    assert stated and int(stated.group(1)) == len(rows)  # the totals match the table
+    assert f"All {len(rows)} are clean" in text
     for row in rows:
         refs = re.findall(r"`(tests/\w+\.py)::(\w+)(?:\[[^\]]*\])?`", row)
         assert refs, row
