@@ -620,6 +620,8 @@ def _watch_parent(parent: int) -> None:
     the next step with a checkpoint (``_run_task_local``), then exits. Polling the parent pid
     works on every POSIX system and, unlike ``prctl(PR_SET_PDEATHSIG)``, is not fooled by the
     death of the parent's thread that started the worker."""
+    if os.getppid() != parent:  # started by another process than the pool's owner: watch it
+        parent = os.getppid()
     while os.getppid() == parent:
         time.sleep(PARENT_POLL_S)
     _ORPHANED.set()

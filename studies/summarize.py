@@ -26,9 +26,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ovde.analysis.tables import warmup_epochs
+from ovde.config import read_yaml_file
 from ovde.runs import last_fraction_mean
 
 DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm")
@@ -42,7 +42,7 @@ def setting_of(run: Path, algo: str) -> str:
 
 
 def run_row(run: Path) -> dict[str, object]:
-    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    cfg = read_yaml_file(run / "config.yaml", str(run / "config.yaml"))
     summary = json.loads((run / "summary.json").read_text())
     with (run / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))

@@ -367,6 +367,9 @@ def load_study(root: str | Path, finished_only: bool = False) -> Study:
             if finished_only:
                 continue
         (runs if run.epochs > 0 else skipped).append(run)
+    if not runs and notes:
+        raise ConfigError(f"sweep directory {root}: no run left to read ({len(notes)} left "
+                          f"out; the first: {notes[0]})")
     if not runs:
         raise ConfigError(f"sweep directory {root}: none of its {len(skipped)} run "
                           "directories has a finished epoch yet")
