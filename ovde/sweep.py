@@ -8,8 +8,15 @@ docs/runs.md) at ``SWEEP_DIR/runs/<run_id>`` and keeps an index, ``SWEEP_DIR/swe
 that only the parent process writes and always replaces atomically.
 
 Every run's body is :func:`run_task`: finished (``summary.json``) -> nothing to do; a
-checkpoint -> resume it; otherwise clear the directory and start fresh. Rerunning a sweep,
-a retried Ray task and a run killed before its first checkpoint all go through it.
+checkpoint -> resume it; otherwise clear the directory (holding its run lock) and start
+fresh. Rerunning a sweep, a retried Ray task and a run killed before its first checkpoint all
+go through it.
+
+Who writes: the sweep's parent holds ``SWEEP_DIR/.lock`` (``ovde.runlock.RunLock``) for as
+long as it runs, so a second ``ovde sweep`` on the same directory is refused in one line
+naming the holder; each run directory's own lock decides who writes that run, and a run
+directory is cleared only by a process that holds its lock. A pool worker whose parent died
+(SIGKILL, out of memory) notices within a second, stops its run with a checkpoint and exits.
 
 Backends: ``local`` (``concurrent.futures.ProcessPoolExecutor`` with the spawn context) and
 ``ray`` (each run a Ray task with its CPUs and GPUs; Ray schedules and retries; ray is imported
@@ -21,6 +28,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import itertools
 import json
+import math
 import multiprocessing
 import os
 import re
@@ -43,8 +51,9 @@ from typing import Any
 from ovde import Config, ConfigError
 from ovde import train as train_run
 from ovde.checkpoint import latest_checkpoint
-from ovde.config import merge_settings
+from ovde.config import load_yaml, merge_settings, read_yaml_file
 from ovde.presets import load_preset
+from ovde.runlock import LOCK_NAME, RunLock
 
 FORMAT = "ovde-sweep/1"
 """Written into every ``sweep.json``; a directory whose index has another value is refused."""
@@ -65,6 +74,8 @@ side by side beat the same two runs one after another at two threads on this mac
 SPEC_KEYS = ("description", "preset", "algos", "envs", "seeds", "grid", "set", "budget")
 """The keys a spec (YAML file or suite) may have."""
 STATUSES = ("pending", "running", "done", "failed")
+MAX_RUNS = 100_000
+"""The most runs one sweep may have (a grid typed wrong can ask for 10**12)."""
 
 KILL_ENV = "OVDE_SWEEP_TEST_KILL_DIR"
 """Test hook: when set to a folder, a run whose epoch ``E`` just ended (metrics.csv written,
@@ -144,6 +155,8 @@ def parse_seeds(text: Any) -> tuple[int, ...]:
             lo, hi = int(m.group(1)), int(m.group(2))
             if hi < lo:
                 raise bad
+            if hi - lo + 1 > MAX_RUNS:  # before the range is built
+                raise ConfigError(f"seeds={text!r}: {hi - lo + 1} seeds; at most {MAX_RUNS}")
             return tuple(range(lo, hi + 1))
         parts = [p.strip() for p in text.split(",")]
         if not all(re.fullmatch(r"\d+", p) for p in parts):
@@ -249,17 +262,15 @@ def spec_from_dict(data: Any, where: str = "spec") -> SweepSpec:
 
 def _grid_flag(item: str) -> tuple[str, list[Any]]:
     """``key=v1,v2`` (or ``key=[[64,64],[128,128]]``, a YAML list) -> (key, values)."""
-    import yaml
-
     if "=" not in item:
         raise ConfigError(f"--grid {item!r}: expected key=v1,v2,...")
     key, raw = (s.strip() for s in item.split("=", 1))
     try:
         if raw.startswith("["):
-            values = yaml.safe_load(raw)
+            values = load_yaml(raw, f"--grid {item!r}")
         else:
-            values = [yaml.safe_load(v) for v in raw.split(",")]
-    except yaml.YAMLError:
+            values = [load_yaml(v, f"--grid {item!r}") for v in raw.split(",")]
+    except ConfigError:
         raise ConfigError(f"--grid {item!r}: values are not valid YAML") from None
     if not key or not isinstance(values, list) or not values or any(
             v is None for v in values):
@@ -268,14 +279,12 @@ def _grid_flag(item: str) -> tuple[str, list[Any]]:
 
 
 def _set_flag(item: str) -> tuple[str, Any]:
-    import yaml
-
     if "=" not in item:
         raise ConfigError(f"--set {item!r}: expected key=value")
     key, raw = (s.strip() for s in item.split("=", 1))
     try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError:
+        value = load_yaml(raw, f"--set {item!r}")
+    except ConfigError:
         value = raw
     if not key:
         raise ConfigError(f"--set {item!r}: expected key=value")
@@ -315,15 +324,8 @@ def spec_with_flags(base: dict[str, Any] | None = None, *, algos: str | None = N
 
 def load_spec_file(path: str | Path) -> dict[str, Any]:
     """The YAML mapping of a spec file; ConfigError if unreadable or not YAML."""
-    import yaml
-
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"--spec {p}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"--spec {p}: not valid YAML ({' '.join(str(exc).split())})") from None
+    data = read_yaml_file(p, f"--spec {p}")
     if not isinstance(data, dict):
         raise ConfigError(f"--spec {p}: expected a mapping with keys {', '.join(SPEC_KEYS)}")
     return data
@@ -341,12 +343,10 @@ def suite_names() -> list[str]:
 
 def load_suite(name: str) -> dict[str, Any]:
     """A shipped suite's YAML mapping; ConfigError naming the known suites otherwise."""
-    import yaml
-
     if name not in suite_names():
         raise ConfigError(f"--suite {name!r}: unknown suite; choose one of "
                           f"{', '.join(suite_names())}")
-    return yaml.safe_load(_suites_dir().joinpath(f"{name}.yaml").read_text())
+    return load_yaml(_suites_dir().joinpath(f"{name}.yaml").read_text(), f"suite {name}")
 
 
 def describe_suite(name: str) -> str:
@@ -395,6 +395,13 @@ def expand(spec: SweepSpec) -> list[RunPlan]:
     ``total_steps``. Raises ConfigError for an unknown preset, algorithm, env or setting, a
     bad value, a budget without updates, or two runs with one id.
     """
+    n = len(spec.seeds) * len(spec.envs) * len(spec.algos) * math.prod(
+        len(v) for v in spec.grid.values())
+    if n > MAX_RUNS:  # before any list of them is built
+        raise ConfigError(f"the spec has {n} runs ({len(spec.algos)} algos x {len(spec.envs)} "
+                          f"envs x {len(spec.seeds)} seeds x the grid's "
+                          f"{' x '.join(str(len(v)) for v in spec.grid.values()) or '1'}); "
+                          f"at most {MAX_RUNS} in one sweep")
     for algo in spec.algos:  # every name first, before any run's other settings
         Config(algo=algo).validate()
     base = Config().to_dict()
@@ -488,11 +495,12 @@ def check_sweep_dir(sweep_dir: Path, spec: SweepSpec) -> dict[str, Any] | None:
     empty directory; ConfigError (nothing touched) for any other directory."""
     if sweep_dir.exists() and not sweep_dir.is_dir():
         raise ConfigError(f"sweep dir {sweep_dir}: exists and is not a directory")
-    if not sweep_dir.exists() or not any(sweep_dir.iterdir()):
+    if not sweep_dir.exists() or all(p.name == LOCK_NAME for p in sweep_dir.iterdir()):
         return None
     if not (sweep_dir / INDEX).exists():
         raise ConfigError(f"sweep dir {sweep_dir}: exists, is not empty and has no {INDEX}; "
-                          "choose a new directory")
+                          "if it is this spec's sweep, rebuild the index with the same command "
+                          "and --repair; otherwise choose a new directory")
     old = read_index(sweep_dir)
     new = json.loads(json.dumps(spec.to_dict(), default=str))
     before = _comparable(old.get("spec") or {})
@@ -533,10 +541,27 @@ def _kill_hook(run_id: str) -> list[Any]:
 
 
 def _finished(run_dir: Path) -> dict[str, Any] | None:
+    """The run's summary.json, or None when it has none or it is damaged (not a JSON
+    object): then the run is resumed, which rewrites it."""
     try:
-        return json.loads((run_dir / "summary.json").read_text())
+        data = json.loads((run_dir / "summary.json").read_text())
     except (OSError, ValueError):
         return None
+    return data if isinstance(data, dict) else None
+
+
+def _clear_run_dir(run_dir: Path) -> None:
+    """Empty a run directory that has no checkpoint, holding its lock: RunError (nothing
+    deleted) when another process holds it. The directory itself and the lock file stay;
+    ``train`` takes the lock again and checks that the directory is still empty."""
+    with RunLock(run_dir):
+        for entry in run_dir.iterdir():
+            if entry.name == LOCK_NAME:
+                continue
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
 
 
 def run_task(task: dict[str, Any], handle_signals: bool = False,
@@ -562,7 +587,7 @@ def run_task(task: dict[str, Any], handle_signals: bool = False,
             if found is not None:
                 out["resumed_from"] = int(found[1]["env_steps"])
             elif run_dir.exists():  # killed before its first checkpoint: start again
-                shutil.rmtree(run_dir)
+                _clear_run_dir(run_dir)
             train_run(config, run_dir, resume=found is not None,
                       callbacks=_kill_hook(task["run_id"]), progress="none",
                       handle_signals=handle_signals, stop_when=stop_when)
@@ -580,9 +605,31 @@ def run_task(task: dict[str, Any], handle_signals: bool = False,
 _STOP: Any = None
 """In a local pool's worker: the pool's stop event (``multiprocessing.Event``), set by the
 parent when the sweep is interrupted."""
+_ORPHANED = threading.Event()
+"""In a local pool's worker: set when the sweep's parent process has died."""
+_BUSY = threading.Event()
+"""In a local pool's worker: set while it runs a task."""
+PARENT_POLL_S = 0.5
+"""How often a pool worker checks that the sweep's parent is alive."""
 
 
-def _local_worker_init(stop: Any) -> None:
+def _watch_parent(parent: int) -> None:
+    """A pool worker's daemon thread: once the parent is gone (the worker was re-parented),
+    an idle worker exits at once (it would otherwise wait on the pool's pipe for good: every
+    worker holds its write end, so it never sees end-of-file), and a busy one stops its run at
+    the next step with a checkpoint (``_run_task_local``), then exits. Polling the parent pid
+    works on every POSIX system and, unlike ``prctl(PR_SET_PDEATHSIG)``, is not fooled by the
+    death of the parent's thread that started the worker."""
+    if os.getppid() != parent:  # started by another process than the pool's owner: watch it
+        parent = os.getppid()
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    _ORPHANED.set()
+    if not _BUSY.is_set():
+        os._exit(1)
+
+
+def _local_worker_init(stop: Any, parent: int | None = None) -> None:
     """A pool worker ignores SIGINT and SIGTERM while it waits for a task; during a task the
     run's own handlers (``handle_signals``) take them. So Ctrl-C on a terminal (which reaches
     every process of the group) stops each run at its next step with a checkpoint instead of
@@ -590,8 +637,11 @@ def _local_worker_init(stop: Any) -> None:
     pool's stop event (see ``_run_task_local``)."""
     global _STOP
     _STOP = stop
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    if parent is not None:
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                         name="ovde-parent-watch").start()
 
 
 def _run_task_local(task: dict[str, Any]) -> dict[str, Any]:
@@ -602,8 +652,20 @@ def _run_task_local(task: dict[str, Any]) -> dict[str, Any]:
     if _STOP is not None and _STOP.is_set():
         return {"run_id": task["run_id"], "status": "failed", "end": _now(),
                 "error": "interrupted before it started; rerun the same command to resume"}
-    return run_task(task, handle_signals=True,
-                    stop_when=_STOP.is_set if _STOP is not None else None)
+    stop = _STOP
+
+    def stop_when() -> bool:
+        return _ORPHANED.is_set() or (stop is not None and stop.is_set())
+
+    _BUSY.set()
+    try:
+        if _ORPHANED.is_set():
+            os._exit(1)
+        return run_task(task, handle_signals=True, stop_when=stop_when)
+    finally:
+        _BUSY.clear()
+        if _ORPHANED.is_set():  # nobody to report to: the run has its checkpoint
+            os._exit(1)
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -616,13 +678,14 @@ class SweepInterrupted(KeyboardInterrupt):
 
 
 class _SignalsToInterrupt:
-    """In the sweep's parent (main thread only): SIGTERM and SIGINT raise SweepInterrupted, so
-    ``kill <pid>`` stops a sweep as Ctrl-C does; the previous handlers come back on exit."""
+    """In the sweep's parent (main thread only): SIGTERM, SIGINT and SIGHUP (a closed terminal
+    or ssh session) raise SweepInterrupted, so ``kill <pid>`` stops a sweep as Ctrl-C does;
+    the previous handlers come back on exit."""
 
     def __enter__(self) -> _SignalsToInterrupt:
         self._old: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
+            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
                 self._old[sig] = signal.signal(sig, self._raise)
         return self
 
@@ -864,7 +927,24 @@ def run_sweep(sweep_dir: str | Path, spec: SweepSpec, *, backend: str = "local",
     if max_retries < 0:
         raise ConfigError(f"--max-retries {max_retries}: must be >= 0")
     ray = _import_ray() if backend == "ray" else None
-    path, plans, old = prepare(sweep_dir, spec)
+    plans = expand(spec)  # bad input is refused before anything is created
+    path = Path(sweep_dir).expanduser().resolve()
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"sweep dir {path}: exists and is not a directory")
+    with RunLock(path) as lock:  # one sweep per directory (RunError naming the holder)
+        old = check_sweep_dir(path, spec)
+        note = lock.stale_message()
+        if note is not None and not quiet:
+            print(note.replace("stale lock", "stale sweep lock"), file=sys.stderr)
+        return _run_locked(path, spec, plans, old, backend=backend, workers=workers,
+                           address=address, max_retries=max_retries, ray=ray,
+                           gpus_per_run=gpus_per_run, quiet=quiet, source=source)
+
+
+def _run_locked(path: Path, spec: SweepSpec, plans: list[RunPlan], old: dict[str, Any] | None,
+                *, backend: str, workers: int | None, address: str | None, max_retries: int,
+                ray: Any, gpus_per_run: float, quiet: bool, source: str | None) -> SweepResult:
+    """``run_sweep`` once the sweep directory's lock is held."""
     (path / RUNS).mkdir(parents=True, exist_ok=True)
     sweep = _Sweep(path, spec, plans, old, backend, quiet, source)
     tasks = sweep.todo()
@@ -893,7 +973,8 @@ def _run_local(sweep: _Sweep, tasks: list[dict[str, Any]], workers: int) -> None
     ctx = multiprocessing.get_context("spawn")
     stop = ctx.Event()
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                initializer=_local_worker_init, initargs=(stop,)) as pool:
+                                initializer=_local_worker_init,
+                                initargs=(stop, os.getpid())) as pool:
         futures = {pool.submit(_run_task_local, t): t["run_id"] for t in tasks}
         pending = set(futures)
         try:
@@ -976,6 +1057,71 @@ def _run_ray(ray: Any, sweep: _Sweep, tasks: list[dict[str, Any]], address: str 
             ray.shutdown()
 
 
+# -- repair --------------------------------------------------------------------------------------
+def repair_sweep(sweep_dir: str | Path, spec: SweepSpec, *, source: str | None = None,
+                 quiet: bool = False) -> SweepResult:
+    """Rebuild ``SWEEP_DIR/sweep.json`` from the spec and the intact run directories, and
+    rewrite the damaged ``summary.json`` of every finished run; no run trains.
+
+    For ``ovde sweep SWEEP_DIR <the spec's flags> --repair`` (docs/experiments.md): the index
+    is lost, damaged or stale (its parent was SIGKILLed), or a finished run's summary.json
+    is damaged. Each run directory of the spec is checked: its config.yaml must be the
+    plan's (else ConfigError: the directory belongs to another spec); a run whose last
+    checkpoint reached ``total_steps`` is done, its summary.json rewritten from that
+    checkpoint if it is damaged or missing; any other run is pending (the next sweep resumes
+    it). A directory under ``runs/`` that no run of the spec has is a ConfigError. Holds the
+    sweep directory's lock; a run directory in use is a RunError naming its holder.
+    """
+    from ovde.config import load_config_yaml
+    from ovde.runlock import holder, in_use_error
+
+    plans = expand(spec)
+    path = Path(sweep_dir).expanduser().resolve()
+    runs_dir = path / RUNS
+    if not runs_dir.is_dir():
+        raise ConfigError(f"sweep dir {path}: has no {RUNS}/ folder; nothing to repair")
+    by_id = {p.run_id: p for p in plans}
+    strays = sorted(d.name for d in runs_dir.iterdir() if d.name not in by_id)
+    if strays:
+        raise ConfigError(f"{runs_dir / strays[0]}: no run of this spec has that id "
+                          f"({len(strays)} such); repair with the sweep's own spec")
+    with RunLock(path):
+        old: dict[str, Any] | None = None
+        try:
+            old = read_index(path)
+        except ConfigError:
+            pass  # lost or damaged: rebuilt below
+        for plan in plans:
+            run_dir = runs_dir / plan.run_id
+            if not (run_dir / "config.yaml").is_file():
+                continue
+            if (busy := holder(run_dir)) is not None:
+                raise in_use_error(run_dir, busy)
+            if load_config_yaml(run_dir / "config.yaml") != plan.config.resolved():
+                raise ConfigError(f"{run_dir / 'config.yaml'}: not the config of run "
+                                  f"{plan.run_id} in this spec; repair with the sweep's own "
+                                  "spec")
+            found = latest_checkpoint(run_dir / "checkpoints")
+            if (found is not None and found[1]["env_steps"] >= plan.config.total_steps
+                    and _finished(run_dir) is None):
+                from ovde.errors import RunFinished
+
+                if not quiet:
+                    print(f"[ovde sweep] {plan.run_id}: rewriting its summary.json from "
+                          f"{found[0].name}", file=sys.stderr)
+                try:  # resumes at its end: writes the summary and figures, trains nothing
+                    train_run(None, run_dir, resume=True, progress="none")
+                except RunFinished:
+                    pass
+        new = json.loads(json.dumps(spec.to_dict(), default=str))
+        keep = old if old is not None and _comparable(old.get("spec") or {}) == \
+            _comparable(new) else None
+        sweep = _Sweep(path, spec, plans, keep, (keep or {}).get("backend", "local"), True,
+                       source)
+        sweep.index["repaired"] = _now()
+        return sweep.close()
+
+
 def summarize(result: SweepResult) -> str:
     """The sweep's last line."""
     c = result.counts
@@ -987,7 +1133,8 @@ def summarize(result: SweepResult) -> str:
 __all__ = [
     "DEFAULT_SEEDS", "FORMAT", "INDEX", "KILL_ENV", "RunPlan", "SweepResult", "SweepSpec",
     "check_sweep_dir", "describe_suite", "expand", "load_spec_file", "load_suite",
-    "parse_seeds", "prepare", "read_index", "run_sweep", "run_task", "spec_from_dict",
+    "parse_seeds", "prepare", "read_index", "repair_sweep", "run_sweep", "run_task",
+    "spec_from_dict",
     "spec_with_flags", "suite_names", "summarize", "write_index",
 ]
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import builtins
 import csv
+import dataclasses
 import errno
 import hashlib
 import io
@@ -32,6 +33,7 @@ import tempfile
 import textwrap
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -816,9 +818,415 @@ def test_the_table_in_docs_runs_md_names_real_tests():
     table = text[text.index("| # | condition |"):]
     rows = [r for r in table.splitlines() if re.match(r"\| \d+ \|", r)]
     assert len(rows) >= 30
+    assert [int(r.split("|")[1]) for r in rows] == list(range(1, len(rows) + 1))
+    stated = re.search(r"The table below lists\s+(\d+) conditions", text)
+    assert stated and int(stated.group(1)) == len(rows)  # the totals match the table
+    assert f"All {len(rows)} are clean" in text
     for row in rows:
         refs = re.findall(r"`(tests/\w+\.py)::(\w+)(?:\[[^\]]*\])?`", row)
         assert refs, row
         for path, name in refs:
             source = (Path(__file__).parents[1] / path).read_text()
             assert re.search(rf"^def {name}\(", source, re.M), (path, name)
+
+
+# == Reliability II (issue 26) =====================================================================
+# -- 1: config sources compose key by key ----------------------------------------------------------
+# Each source sets one key of its own and the shared key ``lr``; the later source must win on
+# ``lr`` and every source's own key must survive (on d403bc1 a config file replaced the preset
+# and the CLI defaults whole).
+SOURCES = ("preset", "config", "flags", "set")
+"""The documented order (docs/runs.md, "Starting a run"), earliest first."""
+
+
+def _source_args(tmp_path: Path, chosen: tuple[str, ...]) -> list[str]:
+    """``ovde train`` arguments giving each chosen source's settings: the preset quickstart
+    (its total_steps, hidden_sizes, ...), a partial config file (lr, gamma), the flag --seed
+    and --env, and --set (lr, tau, seed)."""
+    args: list[str] = []
+    if "preset" in chosen:
+        args += ["--preset", "quickstart"]  # total_steps 15000, lr from the defaults
+    if "config" in chosen:
+        path = tmp_path / "partial.yaml"
+        # a partial file, lr in exponent form (case 5)
+        path.write_text("lr: 2e-4\ngamma: 0.9\nenv_id: Pendulum-v1\nseed: 2\n")
+        args += ["--config", str(path)]
+    if "flags" in chosen:
+        args += ["--seed", "7", "--env", "ovde/GridChaos-v0"]
+    if "set" in chosen:
+        args += ["--set", "lr=3e-4", "--set", "tau=0.01", "--set", "seed=9"]
+    return args
+
+
+def _expected(chosen: tuple[str, ...]) -> dict[str, Any]:
+    """The documented composition of the chosen sources, computed independently: the Config
+    defaults with the CLI's env, then each source's keys in SOURCES order."""
+    from ovde.presets import load_preset
+
+    want: dict[str, Any] = {**Config().to_dict(), "env_id": "ovde/GridChaos-v0"}
+    layers = {"preset": load_preset("quickstart"),
+              "config": {"lr": 2e-4, "gamma": 0.9, "env_id": "Pendulum-v1", "seed": 2},
+              "flags": {"seed": 7, "env_id": "ovde/GridChaos-v0"},
+              "set": {"lr": 3e-4, "tau": 0.01, "seed": 9}}
+    for src in SOURCES:
+        if src in chosen:
+            for k, v in layers[src].items():
+                want[k] = ({**want[k], **v} if isinstance(v, dict) and k != "env_kwargs"
+                           else v)
+    return Config.from_dict(want).resolved().to_dict()
+
+
+def _build(tmp_path: Path, chosen: tuple[str, ...]) -> dict[str, Any]:
+    from ovde.cli import build_parser
+    from ovde.commands.train import build_config
+
+    args = build_parser().parse_args(["train", *_source_args(tmp_path, chosen)])
+    return build_config(args).resolved().to_dict()
+
+
+@pytest.mark.parametrize("pair", [(a, b) for i, a in enumerate(SOURCES)
+                                  for b in SOURCES[i + 1:]], ids="+".join)
+def test_every_pair_of_config_sources_composes_key_by_key(tmp_path, pair):
+    got = _build(tmp_path, pair)
+    assert got == _expected(pair)
+    if "config" in pair and "preset" in pair:  # the issue's reproduction
+        assert got["total_steps"] == 15_000 and got["hidden_sizes"] == [64, 64]
+        assert got["lr"] == 2e-4 and got["env_id"] == "Pendulum-v1" and got["gamma"] == 0.9
+
+
+def test_a_partial_config_file_changes_only_its_keys(tmp_path, capsys, monkeypatch):
+    """The issue's command, run for real: config.yaml records the preset with lr changed."""
+    (tmp_path / "lr.yaml").write_text("lr: 0.001\n")
+    run_dir = tmp_path / "r"
+    _stop_at_first_step(monkeypatch)
+    main(["train", "--preset", "quickstart", "--config", str(tmp_path / "lr.yaml"),
+          "--run-dir", str(run_dir), "--quiet"])
+    rec = load_config_yaml(run_dir / "config.yaml")
+    from ovde.presets import load_preset
+
+    preset = Config.from_dict({**Config().to_dict(), "env_id": "ovde/GridChaos-v0",
+                               **load_preset("quickstart")})
+    assert rec == dataclasses.replace(preset, lr=0.001).resolved()
+
+
+def _stop_at_first_step(monkeypatch):
+    """``ovde train`` stops at its first step (as on SIGTERM, after config.yaml and a
+    checkpoint are written), so a test sees the run's config.yaml without training."""
+    import ovde.runs
+
+    real = ovde.runs.train
+    monkeypatch.setattr(ovde.runs, "train", lambda *a, **k: real(*a, **{**k, "stop_when":
+                                                                        lambda: True}))
+
+
+@settings(max_examples=16, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(chosen=st.sets(st.sampled_from(SOURCES)))
+def test_config_yaml_is_the_documented_composition_of_any_sources(tmp_path, monkeypatch, chosen):
+    """Random subsets of {preset, config file, --set, flags}: the run's config.yaml equals
+    the documented composition."""
+    chosen_t = tuple(s for s in SOURCES if s in chosen)
+    run_dir = Path(tempfile.mkdtemp(dir=tmp_path)) / "run"
+    _stop_at_first_step(monkeypatch)
+    small = ["--set", "buffer_size=1000", "--set", "hidden_sizes=[8]"]  # cheap to build
+    args = ["train", *_source_args(tmp_path, chosen_t), *small, "--run-dir", str(run_dir),
+            "--quiet"]
+    assert main(args) == 143  # stopped at the first step, as by SIGTERM
+    want = _expected(chosen_t)
+    want.update(buffer_size=1000, hidden_sizes=[8])
+    assert load_config_yaml(run_dir / "config.yaml").to_dict() == want
+
+
+# -- 5: floats in exponent form --------------------------------------------------------------------
+def _float_fields(cls: type = Config, prefix: str = "") -> list[str]:
+    import typing
+
+    out = []
+    for name, typ in typing.get_type_hints(cls).items():
+        if dataclasses.is_dataclass(typ):
+            out += _float_fields(typ, f"{prefix}{name}.")
+        elif typ is float or float in typing.get_args(typ):
+            out.append(prefix + name)
+    return out
+
+
+def test_every_float_field_takes_exponent_form_from_yaml_and_set(tmp_path):
+    fields = _float_fields()
+    assert {"lr", "tau", "ovd.explore_step", "rnd.lr", "entropy_coef"} <= set(fields)
+    for key in fields:
+        cfg = Config().with_overrides([f"{key}=3e-4"])  # --set
+        section, _, leaf = key.rpartition(".")
+        got = getattr(getattr(cfg, section) if section else cfg, leaf)
+        assert got == 3e-4 and type(got) is float, key
+        path = tmp_path / "f.yaml"
+        text = f"{leaf}: 3E-4\n" if not section else f"{section}:\n  {leaf}: 3E-4\n"
+        path.write_text(text)
+        loaded = load_config_yaml(path)
+        got = getattr(getattr(loaded, section) if section else loaded, leaf)
+        assert got == 3e-4, key
+    assert Config().with_overrides(["total_steps=1e5"]).total_steps == 100_000  # an int field
+    (tmp_path / "s.yaml").write_text("algos: [dsac]\nset: {lr: 3e-4}\n")
+    from ovde import sweep
+
+    spec = sweep.spec_with_flags(sweep.load_spec_file(tmp_path / "s.yaml"),
+                                 sets=["tau=1e-2"], grid=["ovd.beta=1e0,2e0"])
+    assert spec.set == {"lr": 3e-4, "tau": 1e-2} and spec.grid["ovd.beta"] == (1.0, 2.0)
+
+
+# -- hostile YAML ----------------------------------------------------------------------------------
+_BOMB = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{c}: &{c} [{', '.join([f'*{p}'] * 10)}]\n"
+    for p, c in zip("abcdefgh", "bcdefghi", strict=True))
+
+
+@pytest.mark.parametrize("content,needles", [
+    (_BOMB, ["alias bomb"]),
+    ("[" * 5000 + "]" * 5000, ["nested more than 64 levels deep"]),
+    ("a:\n" + "".join("  " * i + "b:\n" for i in range(1, 80)), ["nested more than 64"]),
+    ("? [lr, gamma]\n: 1\n", ["complex key"]),
+    ("? {lr: 1}\n: 1\n", ["complex key"]),
+    ("&a [*a]\n", ["recursive alias"]),
+    ("lr: " + "1" * (2 << 20) + "\n", ["characters, more than"]),
+])
+def test_hostile_yaml_is_refused_in_one_line_and_bounded(tmp_path, capsys, content, needles):
+    """Alias bombs, deep nesting, complex keys, recursive aliases, huge files: one line
+    naming the file, quickly, from every reader (config file, spec, --set)."""
+    path = tmp_path / "hostile.yaml"
+    path.write_text(content)
+    t0 = time.monotonic()
+    assert main(["train", "--config", str(path), "--run-dir", str(tmp_path / "r")]) == 2
+    _one_error_line(capsys.readouterr().err, f"config file {path}", *needles)
+    assert main(["sweep", str(tmp_path / "sw"), "--spec", str(path), "--dry-run"]) == 2
+    _one_error_line(capsys.readouterr().err, f"--spec {path}", *needles)
+    assert time.monotonic() - t0 < 10
+    assert not (tmp_path / "r").exists() and not (tmp_path / "sw").exists()
+
+
+# -- 4: SIGHUP, and a resume command that can be pasted -------------------------------------------
+def test_sighup_stops_a_run_like_sigterm_with_a_pasteable_resume_command(tmp_path):
+    """Issue 26, case 4, with a real SIGHUP (a closed terminal or ssh session): the run
+    writes a checkpoint, prints one line with the resume command (quoted: the path has a
+    space, and the printed command must paste) and exits 129; the lock is gone and the
+    resume continues from the checkpoint. On d403bc1: no message, no checkpoint, a stale
+    lock."""
+    import shlex
+
+    run_dir = tmp_path / "my runs" / "run 1"
+    args = [a if a != "500" else "100000" for a in RUN]
+    proc = subprocess.Popen([sys.executable, "-m", "ovde.cli", "train", "--run-dir",
+                             str(run_dir), *args, "--set", "checkpoint_every=1000"],
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        while not ((run_dir / "metrics.csv").exists()
+                   and len((run_dir / "metrics.csv").read_text().splitlines()) >= 3):
+            assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
+            time.sleep(0.05)
+        assert latest_checkpoint(run_dir / "checkpoints") is None  # the signal's comes next
+        proc.send_signal(signal.SIGHUP)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 128 + signal.SIGHUP, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert "interrupted by SIGHUP" in err, err
+    command = err.split("continue with: ", 1)[1].strip()
+    assert shlex.split(command) == ["ovde", "train", "--resume", str(run_dir)]
+    found = latest_checkpoint(run_dir / "checkpoints")
+    assert found is not None and found[1]["env_steps"] > 200
+    assert not (run_dir / LOCK_NAME).exists()
+
+
+# -- ovde table: unfinished runs, symlinked run directories --------------------------------------
+def test_table_notes_unfinished_runs_and_follows_symlinked_run_directories(tmp_path, capsys):
+    """An unfinished run is named on stderr (and left out with --finished-only), not
+    averaged in silently; run directories reached through a symlink are found (on d403bc1:
+    "no run directories below it")."""
+    runs = tmp_path / "real"
+    for seed in (0, 1):
+        assert main(["train", *SMALL, "--seed", str(seed), "--run-dir",
+                     str(runs / f"s{seed}")]) == 0
+    (runs / "s1" / "summary.json").unlink()                  # as if stopped at its end ...
+    cfg = (runs / "s1" / "config.yaml").read_text()          # ... of a longer run
+    (runs / "s1" / "config.yaml").write_text(cfg.replace("total_steps: 300",
+                                                         "total_steps: 1000"))
+    study = tmp_path / "study"
+    study.mkdir()
+    (study / "runs").symlink_to(runs)
+    (runs / "loop").symlink_to(study)                         # a cycle is walked once
+    capsys.readouterr()
+    assert main(["table", str(study), "--out", str(tmp_path / "t1")]) == 0
+    err = capsys.readouterr().err
+    assert "s1 is unfinished (300 of 1000 env steps): averaged over the epochs it has" in err
+    assert "(2 runs)" in err
+    assert main(["table", str(study), "--out", str(tmp_path / "t2"), "--finished-only"]) == 0
+    err = capsys.readouterr().err
+    assert "left out (--finished-only)" in err and "(1 runs)" in err
+
+
+# -- OSError on the run directory or its lock: one line naming the file, exit 2 -----------------
+def _no_lock_holder_proc(lock: Path) -> subprocess.Popen[str]:
+    """A process that is not ovde holding an flock on ``lock`` (the file stays empty)."""
+    code = ("import fcntl, sys, time; f = open(sys.argv[1], 'w'); "
+            "fcntl.flock(f, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(lock)], stdout=subprocess.PIPE,
+                            text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
+    return proc
+
+
+def _fail_for(monkeypatch, fn_owner: Any, name: str, match: str, err: int) -> None:
+    """Make ``fn_owner.name(path, ...)`` raise OSError ``err`` for paths containing
+    ``match`` (what the kernel raises, below ovde's code)."""
+    real = getattr(fn_owner, name)
+
+    def fake(path: Any, *a: Any, **k: Any) -> Any:
+        if match in str(path):
+            raise OSError(err, os.strerror(err), str(path))
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(fn_owner, name, fake)
+
+
+@pytest.mark.parametrize("case", ["parent is a file", "name too long", "dangling symlink",
+                                  "lock is a directory", "lock is a FIFO", "lock held by "
+                                  "a process that is not ovde", "read-only file system",
+                                  "disk full at the lock", "unreadable checkpoint"])
+def test_os_errors_on_the_run_dir_or_its_lock_are_one_line(tmp_path, capsys, monkeypatch,
+                                                           reference, case):
+    """Issue 26, the OSError class: each is one line naming the file, exit 2, within seconds
+    (a FIFO in the lock's place hung ``ovde train`` on d403bc1; the others were tracebacks),
+    and nothing already there is changed."""
+    run_dir = tmp_path / "run"
+    args = ["train", *SMALL, "--run-dir"]
+    needles: list[str] = []
+    proc = None
+    before: dict[str, bytes] = {}
+    if case == "parent is a file":
+        (tmp_path / "file").write_text("x")
+        run_dir = tmp_path / "file" / "run"
+        needles = [str(run_dir), "Not a directory"]
+    elif case == "name too long":
+        run_dir = tmp_path / ("x" * 300)
+        needles = ["x" * 300, "File name too long"]
+    elif case == "dangling symlink":
+        run_dir.symlink_to(tmp_path / "nowhere" / "deeper")
+        needles = [str(run_dir)]
+    elif case == "lock is a directory":
+        (run_dir / LOCK_NAME).mkdir(parents=True)
+        needles = [f"{run_dir / LOCK_NAME}: the run's lock file is a directory"]
+    elif case == "lock is a FIFO":
+        run_dir.mkdir()
+        os.mkfifo(run_dir / LOCK_NAME)
+        needles = [f"{run_dir / LOCK_NAME}: the run's lock file is not a regular file"]
+    elif case.startswith("lock held"):
+        run_dir.mkdir()
+        proc = _no_lock_holder_proc(run_dir / LOCK_NAME)
+        needles = ["is locked by a process that is not ovde"]
+    elif case == "read-only file system":
+        _fail_for(monkeypatch, os, "mkdir", str(run_dir), errno.EROFS)
+        needles = [str(run_dir), "Read-only file system"]
+    elif case == "disk full at the lock":
+        _fail_for(monkeypatch, os, "open", LOCK_NAME, errno.ENOSPC)
+        needles = [str(run_dir / LOCK_NAME), "No space left on device"]
+    else:  # unreadable checkpoint
+        run_dir = _stopped_copy(tmp_path, reference)
+        before = _snapshot(tmp_path)
+        real = Path.read_bytes
+
+        def read_bytes(self: Path) -> bytes:
+            if self.suffix == ".pt":
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
+            return real(self)
+
+        monkeypatch.setattr(Path, "read_bytes", read_bytes)
+        args = ["train", "--quiet", "--resume"]
+        needles = [".pt", "Permission denied"]
+    if case != "unreadable checkpoint":
+        before = _snapshot(tmp_path)
+    try:
+        if case == "lock is a FIFO":  # in a process of its own: d403bc1 blocks on the FIFO
+            res = subprocess.run([sys.executable, "-m", "ovde.cli", *args, str(run_dir)],
+                                 capture_output=True, text=True, timeout=60)
+            code, err = res.returncode, res.stderr
+        else:
+            code, err = main([*args, str(run_dir)]), capsys.readouterr().err
+    finally:
+        if proc is not None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert code == 2, err
+    _one_error_line(err, *needles)
+    monkeypatch.undo()
+    assert _snapshot(tmp_path) == before
+
+
+# -- table / plot / inspect: a read-only study, oversized requests; an edited config.yaml ------
+def _finished_study(tmp_path: Path) -> Path:
+    study = tmp_path / "study"
+    for seed in (0, 1):
+        assert main(["train", *SMALL, "--seed", str(seed), "--run-dir",
+                     str(study / f"s{seed}")]) == 0
+    return study
+
+
+def test_read_only_study_and_oversized_requests_are_one_line(tmp_path, capsys, monkeypatch):
+    """``ovde table`` / ``plot`` / ``inspect`` on a study that cannot be written: one line
+    naming the file and --out (on d403bc1 a traceback); ``inspect --grid`` beyond 1000 and a
+    sweep of more than MAX_RUNS runs are refused before anything is allocated."""
+    study = _finished_study(tmp_path)
+    capsys.readouterr()
+    before = _snapshot(study)
+    for cmd, sub in ((["table"], "tables"), (["plot", "--kind", "curves"], "figures")):
+        _fail_for(monkeypatch, os, "mkdir", str(study / sub), errno.EROFS)
+        assert main([*cmd, str(study)]) == 2
+        _one_error_line(capsys.readouterr().err, str(study / sub), "Read-only file system",
+                        "--out DIR")
+    _fail_for(monkeypatch, os, "mkdir", str(study / "s0" / "inspect"), errno.EROFS)
+    assert main(["inspect", str(study / "s0"), "--figure", "actions"]) == 2
+    _one_error_line(capsys.readouterr().err, str(study / "s0" / "inspect"), "--out DIR")
+    monkeypatch.undo()
+    assert _snapshot(study) == before
+    t0 = time.monotonic()
+    for grid in ("0", "1001", str(10**12)):
+        assert main(["inspect", str(study / "s0"), "--figure", "uncertainty-map",
+                     "--grid", grid]) == 2
+        _one_error_line(capsys.readouterr().err, f"--grid {grid}: must be in 1..1000")
+    axes = [f"--grid=ovd.beta={','.join(str(i) for i in range(100))}"] * 1 + [
+        f"--grid=ovd.c={','.join(str(i + 1) for i in range(100))}",
+        f"--grid=lr={','.join(str(i + 1) for i in range(100))}"]
+    assert main(["sweep", str(tmp_path / "sw"), "--algos", "ovde_g", *axes, "--dry-run"]) == 2
+    _one_error_line(capsys.readouterr().err, "the spec has 5000000 runs", "at most 100000")
+    assert main(["sweep", str(tmp_path / "sw"), "--algos", "dsac", "--seeds", "0-99999999999",
+                 "--dry-run"]) == 2
+    _one_error_line(capsys.readouterr().err, "100000000000 seeds; at most 100000")
+    assert time.monotonic() - t0 < 30
+
+
+def test_a_config_yaml_edited_after_the_run_finished_is_not_believed(tmp_path, capsys):
+    """summary.json records the SHA-256 of the config.yaml the run finished with; ``ovde
+    table`` leaves out a run whose config.yaml changed since, with a note."""
+    study = _finished_study(tmp_path)
+    cfg = study / "s1" / "config.yaml"
+    cfg.write_text(cfg.read_text().replace("gamma: 0.99", "gamma: 0.5"))
+    capsys.readouterr()
+    assert main(["table", str(study), "--out", str(tmp_path / "t")]) == 0
+    err = capsys.readouterr().err
+    assert f"{cfg} was changed after the run finished" in err and "(1 runs)" in err
+
+
+def test_ctrl_c_during_start_up_is_one_line(tmp_path, capsys, monkeypatch):
+    """Ctrl-C before the run's own handler is installed (while the env and networks are
+    built): one line, exit 130, no traceback (d403bc1 printed 40 lines)."""
+    import ovde.trainer
+
+    def interrupted(*_a: Any, **_k: Any) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ovde.trainer.Trainer, "__init__", interrupted)
+    assert main(["train", *SMALL, "--run-dir", str(tmp_path / "r")]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("ovde: interrupted during start-up"), err
+    assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())
