@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import warnings
 from pathlib import Path
@@ -33,6 +32,7 @@ from typing import Any
 import torch
 
 from ovde.errors import CheckpointError
+from ovde.fileio import atomic_write
 
 FORMAT = "ovde-checkpoint/1"
 """Written into every checkpoint; loading refuses other values."""
@@ -41,27 +41,8 @@ KEPT = "kept.json"
 """The manifest of the checkpoints kept for good (``save_checkpoint(..., keep=True)``)."""
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    tmp.replace(path)
-    _fsync_dir(path.parent)
+    atomic_write(path, data)  # a name of its own: the crash tests patch it
 
 
 def save_checkpoint(folder: Path, state: dict[str, Any], env_steps: int,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import signal
 from pathlib import Path
 
@@ -31,3 +32,16 @@ class RunInterrupted(RuntimeError):
         where = (f"; checkpoint written, continue with: ovde train --resume {run_dir}"
                  if run_dir is not None else "")
         super().__init__(f"interrupted by {name} at env step {env_steps}{where}")
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception as one short line: Gymnasium's "... was raised from the environment
+    creator for ID with kwargs (...)" wrappers removed, whitespace collapsed, at most 300
+    characters; the type named when the text alone would not say what failed (anything but
+    a ValueError, TypeError or ``ovde.config.ConfigError`` with a message)."""
+    text = re.sub(r" was raised from the environment creator for \S+ with kwargs \(.*?\)"
+                  r"(?= was raised|$)", "", str(exc))
+    text = " ".join(text.split())[:300]
+    if isinstance(exc, (ValueError, TypeError)) and text:
+        return text
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

@@ -25,10 +25,11 @@ Kind = Literal["learner", "explorer"]
 
 BUILTIN_MODULES: dict[Kind, tuple[str, ...]] = {
     "learner": ("ovde.learners.sac", "ovde.learners.dsac"),
-    "explorer": ("ovde.explorers.sampling", "ovde.explorers.oac", "ovde.explorers.ovd",
-                 "ovde.explorers.rnd"),
+    "explorer": ("ovde.explorers.sampling", "ovde.explorers.rnd", "ovde.explorers.ovd",
+                 "ovde.explorers.oac"),
 }
-"""The modules whose import registers the built-in components."""
+"""The modules whose import registers the built-in components; their order is the order of
+their declared metrics columns (``ovde.metrics``)."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,9 @@ class ComponentEntry:
     config_cls: type | None = None
     """The frozen dataclass of its settings (with a ``validate()`` method), if it has one."""
     description: str = ""
+    columns: tuple[str, ...] = ()
+    """The metrics.csv columns it records (from ``update`` or its diagnostics), placed after
+    the loop's own in every run's metrics (``ovde.metrics``); ``nan`` in runs without it."""
 
 
 @dataclass(frozen=True)
@@ -90,12 +94,13 @@ def _load_builtins(kind: Kind) -> None:
 
 
 def _register(kind: Kind, name: str, factory: Callable[[Any, BuildContext], Any],
-              config_key: str | None, config_cls: type | None, description: str
-              ) -> ComponentEntry:
+              config_key: str | None, config_cls: type | None, description: str,
+              columns: tuple[str, ...] = ()) -> ComponentEntry:
     if not name or not isinstance(name, str):
         raise ValueError(f"a {kind} needs a non-empty name; got {name!r}")
     old = _COMPONENTS[kind].get(name)
-    entry = ComponentEntry(kind, name, factory, config_key, config_cls, description)
+    entry = ComponentEntry(kind, name, factory, config_key, config_cls, description,
+                           tuple(columns))
     if old is not None and old != entry:
         raise ValueError(f"{kind} {name!r} is already registered ({old.factory!r})")
     _COMPONENTS[kind][name] = entry
@@ -104,19 +109,23 @@ def _register(kind: Kind, name: str, factory: Callable[[Any, BuildContext], Any]
 
 def register_learner(name: str, factory: Callable[[Any, BuildContext], Any], *,
                      config_key: str | None = None, config_cls: type | None = None,
-                     description: str = "") -> ComponentEntry:
-    """Register a learner: ``factory(settings, ctx)`` returns an object with ``actor``,
-    ``critic_fn``, ``update(batch)``, ``state_dict()`` and ``load_state_dict()`` (see
-    ``ovde.learners.base.ActorCriticLearner``)."""
-    return _register("learner", name, factory, config_key, config_cls, description)
+                     description: str = "", columns: tuple[str, ...] = ()
+                     ) -> ComponentEntry:
+    """Register a learner: ``factory(settings, ctx)`` returns an object following the
+    ``ovde.learners.protocol.Learner`` protocol (``ovde.learners.base.ActorCriticLearner``
+    is one; nothing needs to subclass it). ``columns``: the metrics its ``update`` returns
+    that should be fixed metrics.csv columns."""
+    return _register("learner", name, factory, config_key, config_cls, description, columns)
 
 
 def register_explorer(name: str, factory: Callable[[Any, BuildContext], Any], *,
                       config_key: str | None = None, config_cls: type | None = None,
-                      description: str = "") -> ComponentEntry:
+                      description: str = "", columns: tuple[str, ...] = ()
+                      ) -> ComponentEntry:
     """Register an explorer: ``factory(settings, ctx)`` returns an object following the
-    ``ovde.explorers.base.Explorer`` protocol."""
-    return _register("explorer", name, factory, config_key, config_cls, description)
+    ``ovde.explorers.base.Explorer`` protocol. ``columns``: the diagnostics it reports that
+    should be fixed metrics.csv columns."""
+    return _register("explorer", name, factory, config_key, config_cls, description, columns)
 
 
 def register_algorithm(name: str, learner: str, explorer: str,
@@ -159,6 +168,26 @@ def components(kind: Kind) -> dict[str, ComponentEntry]:
     """Every registered ``kind``, by name (imports the built-in modules)."""
     _load_builtins(kind)
     return dict(_COMPONENTS[kind])
+
+
+def component_columns() -> tuple[str, ...]:
+    """Every registered learner's and then explorer's declared ``columns``, repeats dropped:
+    the built-in components in the order of ``BUILTIN_MODULES``, then the others in
+    registration order (imports the built-in modules)."""
+    out: list[str] = []
+    for kind in ("learner", "explorer"):
+        builtin = BUILTIN_MODULES[kind]  # type: ignore[index]
+        entries = list(components(kind).values())  # type: ignore[arg-type]
+
+        def rank(e: ComponentEntry, builtin: tuple[str, ...] = builtin) -> int:
+            module = getattr(e.factory, "__module__", "")
+            return builtin.index(module) if module in builtin else len(builtin)
+
+        for e in sorted(entries, key=rank):  # stable: extensions keep registration order
+            for c in e.columns:
+                if c not in out:
+                    out.append(c)
+    return tuple(out)
 
 
 def get_algorithm(name: str) -> AlgorithmSpec:

@@ -21,9 +21,6 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from ovde.analysis.tables import warmup_epochs, window_size
 from ovde.callbacks import (
     Callback,
     CallbackList,
@@ -37,17 +34,15 @@ from ovde.callbacks import (
 )
 from ovde.config import Config, ConfigError, load_config_yaml, write_config_yaml
 from ovde.errors import CheckpointError, NonFiniteError, RunError, RunFinished, RunInterrupted
+from ovde.fileio import atomic_write
 from ovde.progress import Mode as ProgressMode
 from ovde.runlock import LOCK_NAME, RunLock, holder, in_use_error
+from ovde.scoring import last_fraction_mean, warmup_epochs, window_size
 
 if TYPE_CHECKING:
     from ovde.trainer import Trainer
 
 __all__ = ["NonFiniteError", "RunError", "RunFinished", "RunInterrupted", "RunResult", "train"]
-
-RUN_FILES = ("config.yaml", "metrics.csv", "summary.json", "checkpoints")
-"""What a run directory holds (plus optional ``tb/``, ``state_visits.npy`` and PNGs)."""
-
 
 @dataclass
 class RunResult:
@@ -300,7 +295,7 @@ def train(config: Config | None = None, run_dir: str | Path | None = None, *,
                 raise RunInterrupted(stop.signum or signal.SIGINT, trainer.env_steps, out_dir)
         if ckpt is not None and out_dir is not None:
             ckpt.save(trainer)
-            write_json_atomic(out_dir / "summary.json", summary(trainer))
+            atomic_write(out_dir / "summary.json", json.dumps(summary(trainer), indent=2) + "\n")
             from ovde import plots
 
             cfg = trainer.config
@@ -390,16 +385,6 @@ def versions() -> dict[str, str | None]:
     return out
 
 
-def last_fraction_mean(values: list[float], cap: int = 100, warmup: int = 0) -> float:
-    """Mean of the last ``window_size(len(values), "last8pct", cap, warmup)`` values: Table 3's
-    "last 8% epoch (or at most the last 100 epoch)" over the epochs after ``warmup`` warm-up
-    epochs (the paper's epochs are training epochs; ``ovde.analysis.tables.window_size``, the
-    one definition of the window). nan values are skipped."""
-    k = window_size(len(values), "last8pct", cap, warmup)
-    tail = [v for v in values[-k:] if not math.isnan(v)] if k else []
-    return float(np.mean(tail)) if tail else math.nan
-
-
 def summary(tr: Trainer) -> dict[str, Any]:
     """The content of ``summary.json`` (docs/runs.md lists each key)."""
     returns = [r["eval_return_mean"] for r in tr.metrics]
@@ -420,9 +405,3 @@ def summary(tr: Trainer) -> dict[str, Any]:
         "wall_s": tr.wall_s, "steps_per_s": tr.env_steps / tr.wall_s if tr.wall_s > 0 else None,
         "versions": versions(),
     }
-
-
-def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    tmp.replace(path)

@@ -14,7 +14,6 @@ import json
 import math
 import os
 import random
-import re
 import time
 import warnings
 from collections.abc import Callable, Iterable
@@ -28,18 +27,12 @@ from torch import Tensor
 from ovde.callbacks import Callback, CallbackList, Evaluation, Step
 from ovde.config import Config, ConfigError, nested_sections, section_from_dict
 from ovde.envs.state import env_state, restore_env_state
+from ovde.errors import one_line
 from ovde.explorers.base import ExploreOutput
+from ovde.learners.protocol import Learner
+from ovde.metrics import fixed_columns, order_row
 from ovde.registry import BuildContext, get_algorithm, get_component
 from ovde.replay import ReplayBuffer
-
-METRIC_COLUMNS: tuple[str, ...] = (
-    "epoch", "env_steps", "wall_s", "eval_return_mean", "eval_return_std", "train_return",
-    "reached_goal", "critic_loss", "actor_loss", "entropy_coef", "entropy", "rnd_loss",
-    "sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm",
-)
-"""The fixed first columns of ``metrics.csv``, one row per epoch (docs/runs.md explains each).
-A value that does not apply to the run (e.g. ``phi`` for SAC) is written as ``nan``. Every
-other quantity a learner, explorer or callback records follows in sorted order."""
 
 EVAL_SEED_OFFSET = 10_000
 """The evaluation env is seeded with ``seed + EVAL_SEED_OFFSET`` (a separate stream)."""
@@ -58,10 +51,10 @@ def make_env(config: Config, render_mode: str | None = None) -> gym.Env:
     try:
         env = gym.make(config.env_id, render_mode=render_mode, **config.env_kwargs)
     except gym.error.Error as exc:
-        raise ConfigError(f"env_id={config.env_id!r}: {_one_line(exc)}") from None
+        raise ConfigError(f"env_id={config.env_id!r}: {one_line(exc)}") from None
     except Exception as exc:  # noqa: BLE001 - any failure inside the env's constructor
         raise ConfigError(f"env_id={config.env_id!r} with env_kwargs={config.env_kwargs!r}: "
-                          f"{_one_line(exc)}") from None
+                          f"{one_line(exc)}") from None
     if not isinstance(env.action_space, gym.spaces.Box):
         raise ConfigError(f"env_id={config.env_id!r}: needs a Box action space; got "
                           f"{env.action_space}")
@@ -70,18 +63,6 @@ def make_env(config: Config, render_mode: str | None = None) -> gym.Env:
         raise ConfigError(f"env_id={config.env_id!r}: needs a flat Box observation space; got "
                           f"{env.observation_space}")
     return env
-
-
-def _one_line(exc: BaseException) -> str:
-    """An exception as one short line: Gymnasium's "... was raised from the environment
-    creator for ID with kwargs (...)" wrappers removed, whitespace collapsed, at most 300
-    characters; the type named when the text alone would not say what failed."""
-    text = re.sub(r" was raised from the environment creator for \S+ with kwargs \(.*?\)"
-                  r"(?= was raised|$)", "", str(exc))
-    text = " ".join(text.split())[:300]
-    if isinstance(exc, (ValueError, TypeError, ConfigError)) and text:
-        return text
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def component_settings(config: Config, config_key: str | None, config_cls: type | None,
@@ -204,7 +185,8 @@ class Trainer:
             return BuildContext(config, self.obs_dim, self.act_dim, config.device, gen)
 
         try:
-            self.learner = build_component("learner", spec.learner, config, ctx(self.net_gen))
+            self.learner: Learner = build_component("learner", spec.learner, config,
+                                                    ctx(self.net_gen))
             self.explorer = build_component("explorer", spec.explorer, config,
                                             ctx(self.explore_gen))
             self.buffer = ReplayBuffer(min(config.buffer_size, config.total_steps),
@@ -214,7 +196,7 @@ class Trainer:
                 f"building {config.algo}'s networks and replay on device={config.device!r} "
                 f"failed (hidden_sizes={list(config.hidden_sizes)}, n_critics="
                 f"{config.n_critics}, n_quantiles={config.n_quantiles}, buffer_size="
-                f"{config.buffer_size}): {_one_line(exc)}") from None
+                f"{config.buffer_size}): {one_line(exc)}") from None
 
         self.env_steps = 0
         self.epoch = 0
@@ -223,7 +205,7 @@ class Trainer:
             self.eval_env.reset(seed=config.seed + EVAL_SEED_OFFSET)
         except Exception as exc:  # noqa: BLE001 - e.g. a start region the env refuses
             raise ConfigError(f"env_id={config.env_id!r} with env_kwargs={config.env_kwargs!r}:"
-                              f" the first reset failed: {_one_line(exc)}") from None
+                              f" the first reset failed: {one_line(exc)}") from None
         self.episode_return = 0.0
         self.metrics: list[dict[str, float]] = []
         self.wall_s = 0.0
@@ -234,6 +216,8 @@ class Trainer:
         self.epoch_train_returns: list[float] = []
         self.last_means: dict[str, float] = {}
         """The last epoch's means of every per-step quantity (losses, diagnostics)."""
+        self.columns = fixed_columns()
+        """The fixed first columns of every metrics row (``ovde.metrics``)."""
 
     # -- acting --------------------------------------------------------------------------
     def to_env_action(self, action: np.ndarray) -> np.ndarray:
@@ -291,14 +275,12 @@ class Trainer:
         self.wall_s += time.perf_counter() - t0
         self.epoch_acc, self.epoch_train_returns = _Accumulator(), []
         self.last_means = acc.means()
-        row = {c: math.nan for c in METRIC_COLUMNS}
-        row.update(self.last_means)
+        row = dict(self.last_means)
         row.update(epoch=self.epoch, env_steps=self.env_steps, wall_s=self.wall_s,
                    eval_return_mean=evaluation.mean, eval_return_std=evaluation.std,
                    train_return=float(np.mean(train_returns)) if train_returns else math.nan,
                    reached_goal=evaluation.reached_goal)
-        extra = sorted(k for k in row if k not in METRIC_COLUMNS)
-        row = {c: float(row[c]) for c in (*METRIC_COLUMNS, *extra)}
+        row = order_row(row, self.columns)
         self.metrics.append(row)
         self.callbacks.on_epoch_end(self, row)
         return row
@@ -331,7 +313,7 @@ class Trainer:
                 self.episode_return = 0.0
                 self.obs, _ = self.env.reset()
             if explored is not None and explored.diagnostics:
-                acc.add(_diagnostics(explored.diagnostics))
+                acc.add(explored.diagnostics)
             if self.env_steps > cfg.learning_starts \
                     and (self.env_steps - cfg.learning_starts) % cfg.train_every == 0:
                 for _ in range(cfg.updates_per_step * cfg.train_every):
@@ -388,17 +370,16 @@ class Trainer:
 
         Checked once per epoch, so the hot loop has no host sync: a NaN or inf in any step's
         loss or diagnostic makes the epoch's sum (and so its mean) non-finite; the learner's
-        parameters are checked directly. The message names the quantity and the epoch's step
-        range (the exact step inside the epoch is not recorded).
+        ``named_parameters()`` (the ``Learner`` protocol) are checked directly. The message
+        names the quantity and the epoch's step range (the exact step inside the epoch is not
+        recorded).
         """
         first = (self.epoch - 1) * self.config.steps_per_epoch + 1
         where = f"in epoch {self.epoch} (env steps {first}-{self.env_steps})"
         for k, v in self.last_means.items():
             if not math.isfinite(v):
                 return f"non-finite {k} ({v}) {where}"
-        named = [(f"actor.{n}", p) for n, p in self.learner.actor.named_parameters()]
-        named += [(f"critics.{n}", p) for n, p in self.learner.critics.named_parameters()]
-        named.append(("log_entropy_coef", self.learner.log_entropy_coef.detach()))
+        named = list(self.learner.named_parameters())
         if not bool(torch.stack([torch.isfinite(p).all() for _, p in named]).all()):
             bad = next(n for n, p in named if not bool(torch.isfinite(p).all()))
             return f"non-finite parameter {bad} {where}"
@@ -466,7 +447,7 @@ class Trainer:
         self.epoch_acc = _Accumulator()
         self.epoch_acc.sums = {k: t.to(self.device) for k, t in state["acc_sums"].items()}
         self.epoch_acc.counts = {k: int(n) for k, n in meta["acc_counts"].items()}
-        self.callbacks.load_state_dict(_callback_state(state))
+        self.callbacks.load_state_dict(state["callbacks"])
         restore_env_state(self.eval_env, meta["eval_env"])
         if restore_env_state(self.env, meta["env"]):
             self.obs = state["obs"].numpy().copy()
@@ -483,27 +464,9 @@ class Trainer:
         self.eval_env.close()
 
 
-def _callback_state(state: dict[str, Any]) -> dict[str, Any]:
-    """The callbacks' part of a checkpoint; a checkpoint of ovde before callbacks kept its
-    state-visit counts under ``visit_counts``."""
-    if "callbacks" in state:
-        return state["callbacks"]
-    if "visit_counts" in state:
-        return {"StateVisits": {"counts": state["visit_counts"]}}
-    return {}
-
-
 def checkpoint_config(state: dict[str, Any]) -> Config:
     """The config a checkpoint (``Trainer.state_dict``) was written with."""
     return Config.from_dict(json.loads(state["config"]))
-
-
-def _diagnostics(diag: dict[str, Tensor]) -> dict[str, Tensor]:
-    """Per-step explorer diagnostics plus the indicator m < 0 (for ``frac_m_negative``)."""
-    out = dict(diag)
-    if "m" in diag:
-        out["frac_m_negative"] = (diag["m"] < 0).to(torch.float32)
-    return out
 
 
 def _python_random_state() -> list[Any]:

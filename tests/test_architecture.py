@@ -22,6 +22,7 @@ from ovde.callbacks import Callback
 from ovde.cli import main
 from ovde.config import _coerce, _hints, nested_sections
 from ovde.explorers.base import ActionShiftExplorer, ExploreOutput
+from ovde.metrics import fixed_columns
 
 PKG = Path(ovde.__file__).parent
 TINY = dict(env_id="ovde/GridChaos-v0", total_steps=300, steps_per_epoch=100,
@@ -260,9 +261,9 @@ def test_a_callback_sees_every_event_in_order_and_its_metric_is_a_column(tmp_pat
     with (tmp_path / "run" / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     cols = list(rows[0])
-    assert cols[:len(ovde.trainer.METRIC_COLUMNS)] == list(ovde.trainer.METRIC_COLUMNS)
+    assert cols[:len(fixed_columns())] == list(fixed_columns())
     # Extra columns follow in sorted order: the learner's two, then the callback's.
-    assert cols[len(ovde.trainer.METRIC_COLUMNS):] == ["entropy_coef_loss", "my_metric",
+    assert cols[len(fixed_columns()):] == ["entropy_coef_loss", "my_metric",
                                                        "q_mean"]
     # my_metric is the mean of env_steps after each step: (1 + ... + 100) / 100 = 50.5 in
     # epoch 1, 150.5 in epoch 2, 250.5 in epoch 3.

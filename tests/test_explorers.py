@@ -316,10 +316,9 @@ def test_bad_ovd_config_raises_config_error_naming_setting_and_value(field, valu
     cfg = dataclasses.replace(OVDConfig(), **{field: value})
     with pytest.raises(ConfigError, match=re.escape(f"ovd.{field}={value!r}")):
         cfg.validate()
-    obs, mu, std = _inputs()
+    # Validated once, when the explorer is built (the stateless behaviour_mean, called every
+    # env step, trusts its config).
     with pytest.raises(ConfigError, match=re.escape(f"ovd.{field}")):
-        ovd_explorer.behaviour_mean(obs, mu, std, SmoothCritic(4, 2), cfg)
-    with pytest.raises(ConfigError):
         ovd_explorer.OVDExplorer(cfg)
 
 

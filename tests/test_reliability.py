@@ -47,8 +47,8 @@ from ovde import Config, ConfigError, RunError
 from ovde.checkpoint import FORMAT, latest_checkpoint, load_checkpoint
 from ovde.cli import main
 from ovde.config import SEED_LIMIT, load_config_yaml, nested_sections
+from ovde.metrics import fixed_columns
 from ovde.runlock import LOCK_NAME, RunLock, holder
-from ovde.trainer import METRIC_COLUMNS
 
 # A 500-step GridChaos run, checkpointed every epoch (100 steps), bit-exact on one thread.
 RUN = ["--algo", "dsac", "--env", "ovde/GridChaos-v0", "--seed", "3", "--total-steps", "500",
@@ -80,7 +80,7 @@ def _one_error_line(err: str, *needles: str) -> str:
 def _rows_without_wall(path: Path) -> list[dict[str, str]]:
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
-    assert rows and list(rows[0])[:len(METRIC_COLUMNS)] == list(METRIC_COLUMNS)
+    assert rows and list(rows[0])[:len(fixed_columns())] == list(fixed_columns())
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
 

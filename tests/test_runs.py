@@ -20,10 +20,11 @@ import ovde
 from ovde import Config
 from ovde.cli import main
 from ovde.envs.state import env_state, restore_env_state
+from ovde.metrics import fixed_columns
 from ovde.presets import load_preset, preset_names
 from ovde.progress import Progress
 from ovde.runs import last_fraction_mean
-from ovde.trainer import METRIC_COLUMNS, Trainer
+from ovde.trainer import Trainer
 
 # A few thousand steps would do; 1200 keeps the four processes per algorithm well under a
 # minute on 2 cores while leaving about 1000 steps of learning after the first checkpoint.
@@ -44,7 +45,7 @@ def _rows_without_wall(path: Path) -> list[dict[str, str]]:
     """metrics.csv minus wall_s, the one column that differs between two identical runs."""
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
-    assert rows and list(rows[0])[:len(METRIC_COLUMNS)] == list(METRIC_COLUMNS)
+    assert rows and list(rows[0])[:len(fixed_columns())] == list(fixed_columns())
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
 

@@ -8,8 +8,8 @@ import torch
 
 from ovde import ALGORITHMS, Config, ConfigError
 from ovde.cli import main
+from ovde.metrics import fixed_columns
 from ovde.runs import train
-from ovde.trainer import METRIC_COLUMNS
 
 TINY = dict(env_id="ovde/GridChaos-v0", total_steps=500, steps_per_epoch=250, learning_starts=100,
             batch_size=32, hidden_sizes=(32, 32), n_quantiles=8, eval_episodes=1,
@@ -71,7 +71,7 @@ def test_cli_train_writes_metrics(tmp_path, capsys):
     with (run_dir / "metrics.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     # The fixed columns first, then what the learner records besides them, sorted.
-    assert list(rows[0]) == [*METRIC_COLUMNS, "entropy_coef_loss", "q_mean"]
+    assert list(rows[0]) == [*fixed_columns(), "entropy_coef_loss", "q_mean"]
     assert rows[-1]["env_steps"] == "300.0"
 
 

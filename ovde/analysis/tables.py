@@ -38,8 +38,8 @@ import numpy as np
 
 from ovde.analysis.collect import Run, Study, setting_label
 from ovde.config import ConfigError
+from ovde.scoring import METRICS, check_choice, warmup_epochs, window_size
 
-METRICS: tuple[str, ...] = ("last100", "last8pct")
 SPREADS: tuple[str, ...] = ("std", "half-std", "sem")
 DEFAULT_REPS = 2000
 """Bootstrap replications (rliable's own default for probability-of-improvement and
@@ -47,34 +47,9 @@ performance-profile intervals; its 50000 for IQM takes minutes for the pairs her
 CONFIDENCE = 0.95
 
 
-def check_choice(name: str, value: str, choices: Sequence[str]) -> str:
-    if value not in choices:
-        raise ConfigError(f"{name} {value!r}: choose one of {', '.join(choices)}")
-    return value
-
-
 def default_metric(env_id: str) -> str:
     """``last100`` for GridChaos (Tables 5, 6), ``last8pct`` for every other env (Table 3)."""
     return "last100" if "GridChaos" in env_id else "last8pct"
-
-
-def window_size(epochs: int, metric: str, last: int = 100, warmup: int = 0) -> int:
-    """Epochs averaged: ``min(last, epochs)`` (``last100``) or ``ceil(0.08 * (epochs -
-    warmup))``, at least 1, at most ``last`` (``last8pct``: 8% of the training epochs, the
-    paper's epochs; integer arithmetic, so 1250 training epochs give 100)."""
-    check_choice("--metric", metric, METRICS)
-    if epochs <= 0:
-        return 0
-    if metric == "last100":
-        return min(last, epochs)
-    return min(epochs, max(1, min(last, -(-8 * max(0, epochs - warmup) // 100))))
-
-
-def warmup_epochs(learning_starts: int, steps_per_epoch: int) -> int:
-    """Epochs that end before the first update, ``learning_starts // steps_per_epoch``: the
-    warm-up, which rlkit collects before its epoch 0 and ovde counts as epochs
-    (docs/decisions.md)."""
-    return max(0, int(learning_starts) // max(1, int(steps_per_epoch)))
 
 
 def run_warmup_epochs(run: Run) -> int:

@@ -23,9 +23,6 @@ from ovde.explorers.base import (
 from ovde.oac_math import oac_shift, oac_upper_bound
 from ovde.registry import register_explorer
 
-DIAGNOSTICS = ("sigma_epistemic", "shift_norm")
-"""Keys of ``ExploreOutput.diagnostics`` when the critic is evaluated, each [B]."""
-
 
 def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: CriticFn,
                    config: OACConfig, *, action_scale: float | Tensor = 1.0,
@@ -40,14 +37,13 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
         obs: [B, O]. pre_tanh_mean: [B, A]. std: [B, A] sigma_T, which shapes the shift.
         critic: any ``(obs [B, O], action [B, A]) -> quantiles [B, E, N]`` (N = 1 for scalar
             critics).
-        config: an OACConfig (validated here).
+        config: a validated OACConfig (``OACExplorer`` validates its own at construction).
 
     Returns:
         ExploreOutput with mean [B, A] (detached) and diagnostics sigma_epistemic (std over
         the critics' expected values) and shift_norm (||mu_E - mu_T||_2), each [B]. With
         delta == 0 the critic is not called, mean is exactly mu_T and diagnostics is empty.
     """
-    config.validate()
     check_policy_inputs(obs, pre_tanh_mean, std)
     mu_t = pre_tanh_mean.detach()
     if config.delta == 0:
@@ -84,4 +80,5 @@ class OACExplorer(ActionShiftExplorer):
 
 
 register_explorer("oac", lambda settings, ctx: OACExplorer(settings), config_key="oac",
-                  config_cls=OACConfig, description="OAC's optimistic shift (DOAC on DSAC)")
+                  config_cls=OACConfig, description="OAC's optimistic shift (DOAC on DSAC)",
+                  columns=("sigma_epistemic", "shift_norm"))

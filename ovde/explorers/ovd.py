@@ -1,7 +1,7 @@
 """OVD-Explorer (Algorithm 1, Eqs. 10-17): shift the behaviour mean along the gradient of
 the exploration objective of Eq. 9, evaluated at the target policy's mean.
 
-The math lives in ``ovde/ovd.py``; this module evaluates the critic once at the squashed mean,
+The math lives in ``ovde.ovd_math``; this module evaluates the critic once at the squashed mean,
 takes one ``torch.autograd.grad`` with respect to the pre-tanh mean only, and returns
 mu_E = mu_T + explore_step * g (Eq. 17). Sigma_E = Sigma_T (Eq. 16) is the caller's: sample
 ``tanh(mu_E + std * eps) * action_scale + action_bias``.
@@ -55,7 +55,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
     Args:
         obs: [B, O]. pre_tanh_mean: [B, A] mu_T. std: [B, A] sigma_T (only shape-checked here).
         critic: any ``(obs [B, O], action [B, A]) -> quantiles [B, E, N]``.
-        config: an OVDConfig (validated here).
+        config: a validated OVDConfig (``OVDExplorer`` validates its own at construction).
         action_scale, action_bias: floats or [A] tensors mapping tanh's (-1, 1) to the actions.
         generator: required when config.k_samples > 1.
 
@@ -67,9 +67,7 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
 
     Raises:
         ValueError: wrong shapes (printed), or k_samples > 1 without a generator.
-        ConfigError: a bad config value.
     """
-    config.validate()
     check_policy_inputs(obs, pre_tanh_mean, std)
     mu_t = pre_tanh_mean.detach()
     if config.explore_step == 0:
@@ -191,9 +189,15 @@ class OVDExplorer(ActionShiftExplorer):
 
     def behaviour_mean(self, obs: Tensor, pre_tanh_mean: Tensor, std: Tensor,
                        critic: CriticFn) -> ExploreOutput:
-        return behaviour_mean(obs, pre_tanh_mean, std, critic, self.config,
-                              action_scale=self.action_scale, action_bias=self.action_bias,
-                              generator=self.generator)
+        """``behaviour_mean`` with this explorer's settings; its diagnostics also hold
+        ``frac_m_negative``, the indicator m < 0 per state (its epoch mean is the share of
+        steps with m < 0; docs/runs.md)."""
+        out = behaviour_mean(obs, pre_tanh_mean, std, critic, self.config,
+                             action_scale=self.action_scale, action_bias=self.action_bias,
+                             generator=self.generator)
+        if "m" in out.diagnostics:
+            out.diagnostics["frac_m_negative"] = (out.diagnostics["m"] < 0).to(torch.float32)
+        return out
 
     def state_dict(self) -> dict[str, Any]:
         return {"generator": self.generator.get_state()}
@@ -205,4 +209,5 @@ class OVDExplorer(ActionShiftExplorer):
 
 register_explorer("ovd", lambda settings, ctx: OVDExplorer(settings, generator=ctx.generator),
                   config_key="ovd", config_cls=OVDConfig,
-                  description="OVD-Explorer (Algorithm 1, Eqs. 10-17)")
+                  description="OVD-Explorer (Algorithm 1, Eqs. 10-17)",
+                  columns=(*DIAGNOSTICS[:4], "frac_m_negative", "shift_norm"))

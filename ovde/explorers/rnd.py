@@ -119,4 +119,5 @@ class RNDExplorer:
 register_explorer("rnd", lambda settings, ctx: RNDExplorer(settings, ctx.obs_dim, ctx.generator,
                                                           ctx.device),
                   config_key="rnd", config_cls=RNDConfig,
-                  description="random network distillation bonus (DSAC+RND)")
+                  description="random network distillation bonus (DSAC+RND)",
+                  columns=("rnd_loss",))

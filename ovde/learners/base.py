@@ -8,6 +8,7 @@ loop averages them once per epoch, so there is no host sync in the hot loop.
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterator
 from typing import Any
 
 import torch
@@ -18,6 +19,10 @@ from ovde import losses
 from ovde.config import Config
 from ovde.nets import ExplorerCritic, QuantileCritics, TanhGaussianActor, tanh_gaussian_sample
 from ovde.replay import Batch
+
+COLUMNS: tuple[str, ...] = ("critic_loss", "actor_loss", "entropy_coef", "entropy")
+"""The metrics ``update`` returns that are fixed metrics.csv columns (the registrations of
+SAC and DSAC declare them; ``entropy_coef_loss`` and ``q_mean`` follow as extra columns)."""
 
 #: Step fused Adam through ``_fast_adam_step`` (docs/benchmarks.md); False:
 #: ``torch.optim.Adam.step``.
@@ -279,6 +284,15 @@ class ActorCriticLearner:
         return metrics
 
     # checkpoints -----------------------------------------------------------------------
+    def named_parameters(self) -> Iterator[tuple[str, Tensor]]:
+        """The actor's and the critics' parameters and the log temperature, by name (the
+        ``Learner`` protocol; the non-finite guard checks these)."""
+        for n, p in self.actor.named_parameters():
+            yield f"actor.{n}", p
+        for n, p in self.critics.named_parameters():
+            yield f"critics.{n}", p
+        yield "log_entropy_coef", self.log_entropy_coef.detach()
+
     def state_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "actor": self.actor.state_dict(),

@@ -7,7 +7,7 @@ from torch import Tensor
 
 from ovde import losses
 from ovde.config import Config
-from ovde.learners.base import ActorCriticLearner
+from ovde.learners.base import COLUMNS, ActorCriticLearner
 from ovde.registry import register_learner
 
 
@@ -39,4 +39,5 @@ class DSAC(ActorCriticLearner):
 
 register_learner("dsac",
                  lambda config, ctx: DSAC(config, ctx.obs_dim, ctx.act_dim, ctx.generator),
-                 description=((DSAC.__doc__ or "").splitlines() or [""])[0])
+                 description=((DSAC.__doc__ or "").splitlines() or [""])[0],
+                 columns=COLUMNS)

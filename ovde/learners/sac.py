@@ -6,7 +6,7 @@ from torch import Tensor
 
 from ovde import losses
 from ovde.config import Config
-from ovde.learners.base import ActorCriticLearner
+from ovde.learners.base import COLUMNS, ActorCriticLearner
 from ovde.registry import register_learner
 
 
@@ -29,4 +29,5 @@ class SAC(ActorCriticLearner):
 
 
 register_learner("sac", lambda config, ctx: SAC(config, ctx.obs_dim, ctx.act_dim, ctx.generator),
-                 description=((SAC.__doc__ or "").splitlines() or [""])[0])
+                 description=((SAC.__doc__ or "").splitlines() or [""])[0],
+                 columns=COLUMNS)
