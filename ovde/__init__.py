@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from ovde._version import __version__
 from ovde.config import Config, ConfigError, OACConfig, OVDConfig, RNDConfig
 from ovde.envs import register_envs
 from ovde.errors import NonFiniteError, RunError, RunFinished, RunInterrupted
@@ -19,8 +20,6 @@ from ovde.registry import (
     register_explorer,
     register_learner,
 )
-
-__version__ = "0.1.0"
 
 register_envs()
 

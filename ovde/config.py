@@ -576,7 +576,7 @@ def config_yaml_text(config: Config, filename: str = "config.yaml") -> str:
     """The YAML text ``write_config_yaml`` writes: a header, then ``config.to_dict()``."""
     import yaml
 
-    from ovde import __version__
+    from ovde._version import __version__
 
     return (f"# ovde {__version__}: the resolved config of this run.\n"
             f"# Rerun: ovde train --config {filename} --run-dir NEW_DIR\n"

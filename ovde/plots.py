@@ -6,36 +6,20 @@ the user's pyplot backend and works without a display.
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-
-def _figure(size: tuple[float, float]):  # type: ignore[no-untyped-def]
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, dpi=100)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def read_metrics(path: Path) -> dict[str, np.ndarray]:
-    """``metrics.csv`` as one float array per column."""
-    with Path(path).open() as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows:
-        return {}
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+from ovde.drawing import new_figure
+from ovde.metrics import read_metrics
 
 
 def plot_learning_curve(metrics_csv: Path, out: Path, title: str = "") -> Path:
     """Evaluation return (mean +/- std over the evaluation episodes) against env steps."""
-    m = read_metrics(Path(metrics_csv))
-    fig = _figure((6.0, 3.6))
+    m = read_metrics(Path(metrics_csv), columns=None)
+    fig = new_figure((6.0, 3.6))
     ax = fig.add_subplot(1, 1, 1)
     if m:
         x, y, s = m["env_steps"], m["eval_return_mean"], m["eval_return_std"]
@@ -63,7 +47,7 @@ def plot_state_visits(counts: np.ndarray, out: Path,
     log colour scale, with the map's walls (black) and goal (blue star) drawn on top."""
     from matplotlib.colors import LogNorm
 
-    fig = _figure((4.6, 4.0))
+    fig = new_figure((4.6, 4.0))
     ax = fig.add_subplot(1, 1, 1)
     c = np.asarray(counts, dtype=np.float64).T  # imshow rows are y
     vmax = max(1.0, float(c.max()))

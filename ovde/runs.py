@@ -133,7 +133,7 @@ def _open_resume(run_dir: Path, config: Config | None) -> tuple[Config, dict[str
 
 
 def _ovde_version() -> str:
-    from ovde import __version__
+    from ovde._version import __version__
 
     return __version__
 

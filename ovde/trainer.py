@@ -397,7 +397,7 @@ class Trainer:
         state), both envs' RNGs and internal state, the episode and epoch in progress,
         counters, the metrics so far and the callbacks' state. Tensors stay tensors; the rest
         travels as JSON text, so a checkpoint loads with ``torch.load(weights_only=True)``."""
-        from ovde import __version__
+        from ovde._version import __version__
 
         meta = {
             "ovde_version": __version__,

@@ -39,8 +39,9 @@ def test_import_ovde_registers_envs_without_torch():
 
 
 def _module_imports(path: Path, name: str, root: Path) -> set[str]:
-    """The package modules ``name`` imports at module level (not in functions or
-    TYPE_CHECKING blocks); ``root`` is the folder that holds the package."""
+    """The package modules ``name`` imports anywhere: at module level and inside functions
+    and classes (a deferred import is still a dependency), not in TYPE_CHECKING blocks;
+    ``root`` is the folder that holds the package."""
     tree = ast.parse(path.read_text())
     out: set[str] = set()
     top = name.split(".")[0]
@@ -50,35 +51,33 @@ def _module_imports(path: Path, name: str, root: Path) -> set[str]:
         p = root / dotted.replace(".", "/")
         return p.with_suffix(".py").exists() or p.is_dir()
 
-    def visit(nodes: list[ast.stmt]) -> None:
-        for node in nodes:
-            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-                continue
-            if isinstance(node, (ast.If, ast.Try)):
-                visit(node.body)
-                visit(node.orelse)
-                for h in getattr(node, "handlers", []):
-                    visit(h.body)
-            elif isinstance(node, ast.Import):
-                out.update(a.name for a in node.names if a.name.split(".")[0] == top)
-            elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    parts = name.split(".")
-                    parts = parts[: len(parts) - node.level + is_pkg]
-                    base = ".".join(parts + ([base] if base else []))
-                if base.split(".")[0] != top:
-                    continue
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.split(".")[0] == top)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = name.split(".")
+                parts = parts[: len(parts) - node.level + is_pkg]
+                base = ".".join(parts + ([base] if base else []))
+            if base.split(".")[0] == top:
                 for a in node.names:
                     sub = f"{base}.{a.name}"
                     out.add(sub if is_module(sub) else base)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
 
-    visit(tree.body)
+    visit(tree)
     return out
 
 
 def find_import_cycle(pkg: Path) -> list[str] | None:
-    """A cycle of module-level imports inside the package folder ``pkg``, or None."""
+    """A cycle of imports (module- or function-level) inside the package folder ``pkg``, or
+    None."""
     graph = {}
     for path in pkg.rglob("*.py"):
         rel = path.relative_to(pkg.parent).with_suffix("")
@@ -117,6 +116,9 @@ def test_the_cycle_finder_finds_a_cycle(tmp_path):
     (pkg / "c.py").write_text("")
     assert find_import_cycle(pkg) is None  # TYPE_CHECKING imports do not count
     (pkg / "b.py").write_text("from ovde import a\nx = 1\n")
+    assert find_import_cycle(pkg) == ["ovde.a", "ovde.b", "ovde.a"]
+    # An import inside a function is a dependency too (the back-edge it hides is a cycle).
+    (pkg / "b.py").write_text("def f():\n    from ovde.a import y\n    return y\n")
     assert find_import_cycle(pkg) == ["ovde.a", "ovde.b", "ovde.a"]
 
 
@@ -208,6 +210,89 @@ def test_a_registered_explorer_trains_end_to_end(constant_shift, tmp_path):
     with pytest.raises(ConfigError, match=r"unknown setting .extensions.constant_shift.scale."):
         ovde.train(Config(algo="dsac_shift", extensions={"constant_shift": {"scale": 1}},
                           **TINY))
+
+
+class ScratchLearner:
+    """A learner written from the ``Learner`` protocol alone, not a subclass of ours: a linear
+    Gaussian actor, one scalar critic regressed on the reward, plain SGD."""
+
+    def __init__(self, obs_dim: int, act_dim: int, generator: torch.Generator,
+                 poison_after: int | None = None) -> None:
+        self.mean_w = torch.zeros(act_dim, obs_dim)
+        self.q_w = (0.01 * torch.randn(obs_dim + act_dim, 1, generator=generator)
+                    ).requires_grad_(True)
+        self.updates = 0
+        self.poison_after = poison_after
+
+    def actor(self, obs):
+        return obs @ self.mean_w.T, torch.full((obs.shape[0], self.mean_w.shape[0]), 0.5)
+
+    def critic_fn(self, obs, action):
+        return (torch.cat([obs, action], dim=-1) @ self.q_w).unsqueeze(1)  # [B, E=1, N=1]
+
+    def update(self, batch):
+        loss = ((self.critic_fn(batch.obs, batch.action)[:, 0, 0] - batch.reward) ** 2).mean()
+        (g,) = torch.autograd.grad(loss, self.q_w)
+        with torch.no_grad():
+            self.q_w -= 0.1 * g
+            self.updates += 1
+            if self.poison_after is not None and self.updates > self.poison_after:
+                self.q_w[0, 0] = float("nan")
+        return {"critic_loss": loss.detach(), "scratch_updates": torch.tensor(1.0)}
+
+    def named_parameters(self):
+        yield "mean_w", self.mean_w
+        yield "q_w", self.q_w.detach()
+
+    def state_dict(self):
+        return {"mean_w": self.mean_w.clone(), "q_w": self.q_w.detach().clone(),
+                "updates": self.updates}
+
+    def load_state_dict(self, state):
+        self.mean_w.copy_(state["mean_w"])
+        with torch.no_grad():
+            self.q_w.copy_(state["q_w"])
+        self.updates = int(state["updates"])
+
+
+@pytest.fixture()
+def scratch_learner():
+    from ovde.learners.protocol import Learner
+
+    built: list[ScratchLearner] = []
+
+    def factory(config, ctx):
+        learner = ScratchLearner(ctx.obs_dim, ctx.act_dim, ctx.generator,
+                                 config.extensions.get("scratch", {}).get("poison_after"))
+        assert isinstance(learner, Learner) and not isinstance(learner, torch.nn.Module)
+        built.append(learner)
+        return learner
+
+    registry.register_learner("scratch", factory, columns=("critic_loss",))
+    registry.register_algorithm("scratch_sampling", "scratch", "sampling")
+    yield built
+    registry.unregister("algorithm", "scratch_sampling")
+    registry.unregister("learner", "scratch")
+
+
+def test_a_learner_written_from_the_protocol_trains_end_to_end(scratch_learner, tmp_path):
+    res = ovde.train(Config(algo="scratch_sampling", **TINY), tmp_path / "run")
+    # 300 steps, updates from step 101 on (learning_starts 100): 200 updates, all finite.
+    assert scratch_learner[0].updates == 200 and len(res.metrics) == 3
+    assert np.isnan(res.metrics[0]["critic_loss"]) and np.isfinite(res.metrics[2]["critic_loss"])
+    assert [r["scratch_updates"] for r in res.metrics[1:]] == [1.0, 1.0]
+    assert (tmp_path / "run" / "summary.json").exists()
+
+
+def test_the_nonfinite_guard_checks_a_protocol_learners_parameters(scratch_learner, tmp_path):
+    from ovde.errors import NonFiniteError
+
+    # The loss of the update that poisons q_w is still finite: only the parameter check of
+    # epoch 2 (env steps 101-200) can see it.
+    cfg = Config(algo="scratch_sampling", extensions={"scratch": {"poison_after": 99}}, **TINY)
+    with pytest.raises(NonFiniteError, match=r"non-finite parameter q_w in epoch 2 \(env "
+                                             r"steps 101-200\)"):
+        ovde.train(cfg, tmp_path / "run")
 
 
 def test_registering_a_name_twice_differently_is_an_error(constant_shift):

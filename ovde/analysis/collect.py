@@ -19,7 +19,6 @@ setting's label even where all runs share them (``ovde/GridChaos-v0 noise=A``).
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -31,11 +30,8 @@ from typing import Any
 import numpy as np
 
 from ovde.config import ConfigError
-
-REQUIRED_COLUMNS: tuple[str, ...] = (
-    "epoch", "env_steps", "wall_s", "eval_return_mean", "reached_goal",
-)
-"""The metrics.csv columns the tables and figures read; other columns are ignored."""
+from ovde.dotted import flatten
+from ovde.metrics import read_metrics
 
 IGNORED_KEYS: frozenset[str] = frozenset({
     "seed", "algo", "device", "torch_threads", "deterministic", "checkpoint_every",
@@ -56,7 +52,7 @@ class Run:
     """The config flattened to dotted keys (``ovd.explore_step``, ``env_kwargs.noise``);
     lists are tuples so that values can be compared and hashed."""
     metrics: dict[str, np.ndarray]
-    """The ``REQUIRED_COLUMNS`` of metrics.csv, each a float array [epochs]."""
+    """The ``ovde.metrics.REQUIRED_COLUMNS`` of metrics.csv, each a float array [epochs]."""
     summary: dict[str, Any] | None
 
     @property
@@ -209,20 +205,6 @@ def find_run_dirs(root: str | Path) -> list[Path]:
     return sorted(found)
 
 
-def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"ovd": {"beta": 1}}`` -> ``{"ovd.beta": 1}``; lists become tuples."""
-    out: dict[str, Any] = {}
-    for k, v in data.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flatten(v, key + "."))
-        elif isinstance(v, list):
-            out[key] = tuple(tuple(x) if isinstance(x, list) else x for x in v)
-        else:
-            out[key] = v
-    return out
-
-
 def read_config(path: Path) -> dict[str, Any]:
     """A run's config.yaml, flattened; ConfigError naming the file if it is not a mapping
     with ``algo`` and ``env_id``."""
@@ -240,50 +222,7 @@ def read_config(path: Path) -> dict[str, Any]:
     for key in ("algo", "env_id"):
         if key not in data:
             raise ConfigError(f"{path}: no {key!r} setting")
-    return flatten(data)
-
-
-def read_metrics(path: Path) -> dict[str, np.ndarray]:
-    """The ``REQUIRED_COLUMNS`` of a metrics.csv as float arrays [epochs].
-
-    ConfigError naming the file and line if a required column is missing, a row has the
-    wrong number of fields, a value is not a number, or the epochs are not 1, 2, 3, ...
-    """
-    try:
-        with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise ConfigError(f"{path}: {exc.strerror}") from None
-    except (csv.Error, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: not a CSV file ({exc})") from None
-    if not rows:
-        raise ConfigError(f"{path}: empty (no header row)")
-    header = [h.strip() for h in rows[0]]
-    missing = [c for c in REQUIRED_COLUMNS if c not in header]
-    if missing:
-        raise ConfigError(f"{path}: missing column(s) {', '.join(missing)} (docs/runs.md "
-                          "lists the columns)")
-    idx = {c: header.index(c) for c in REQUIRED_COLUMNS}
-    cols: dict[str, list[float]] = {c: [] for c in REQUIRED_COLUMNS}
-    for lineno, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        if len(row) != len(header):
-            raise ConfigError(f"{path} line {lineno}: {len(row)} fields, the header has "
-                              f"{len(header)}")
-        for c, i in idx.items():
-            try:
-                cols[c].append(float(row[i]))
-            except ValueError:
-                raise ConfigError(f"{path} line {lineno}: {c}={row[i]!r} is not a number"
-                                  ) from None
-    out = {c: np.asarray(v, dtype=np.float64) for c, v in cols.items()}
-    expected = np.arange(1, out["epoch"].shape[0] + 1, dtype=np.float64)
-    if not np.array_equal(out["epoch"], expected):
-        bad = int(np.flatnonzero(out["epoch"] != expected)[0])
-        raise ConfigError(f"{path} line {bad + 2}: epoch={out['epoch'][bad]:g}, expected "
-                          f"{bad + 1} (one row per epoch, 1, 2, 3, ...)")
-    return out
+    return flatten(data, hashable=True)
 
 
 def read_summary(path: Path) -> dict[str, Any] | None:

@@ -21,6 +21,7 @@ import numpy as np
 from ovde.analysis.collect import Study, format_value, setting_label, short_key
 from ovde.analysis.tables import SPREADS, check_choice, default_metric, final_return, spread
 from ovde.config import ConfigError
+from ovde.drawing import panel_figure, save_figure
 
 KINDS: tuple[str, ...] = ("curves", "sensitivity", "runtime", "visits")
 
@@ -47,32 +48,11 @@ def _spread_rows(stack: np.ndarray, kind: str) -> np.ndarray:
     return {"std": sd, "half-std": 0.5 * sd, "sem": sd / math.sqrt(n)}[kind]
 
 
-def _figure(n_panels: int, panel: tuple[float, float] = (5.0, 3.4)):  # type: ignore[no-untyped-def]
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    cols = min(3, n_panels)
-    rows = math.ceil(n_panels / cols)
-    fig = Figure(figsize=(max(6.0, panel[0] * cols), panel[1] * rows + 0.8), dpi=100)
-    FigureCanvasAgg(fig)
-    axes = [fig.add_subplot(rows, cols, i + 1) for i in range(n_panels)]
-    return fig, axes
-
-
 def _title(ax: Any, text: str, width: int = 48) -> None:
     """A panel's title, each line wrapped at spaces to ``width`` characters so that the
     titles of side-by-side panels (long env ids and grid values) do not run into each other."""
     lines = [textwrap.fill(line, width, break_long_words=False) for line in text.split("\n")]
     ax.set_title("\n".join(lines), fontsize=10)
-
-
-def _save(fig: Any, out_base: Path) -> list[Path]:
-    fig.tight_layout()
-    out_base.parent.mkdir(parents=True, exist_ok=True)
-    paths = [out_base.with_suffix(".png"), out_base.with_suffix(".pdf")]
-    for p in paths:
-        fig.savefig(p)
-    return paths
 
 
 @dataclass(frozen=True)
@@ -136,7 +116,7 @@ def plot_curves(study: Study, out_base: Path, smooth: int = 10,
     """One panel per setting, one line per algorithm (and value of ``key``) with a shaded
     spread; PNG and PDF."""
     data = curves(study, smooth, spread_kind, key)
-    fig, axes = _figure(len(data))
+    fig, axes = panel_figure(len(data))
     for ax, (setting, panel) in zip(axes, data.items(), strict=True):
         for i, c in enumerate(panel):
             colour = f"C{i % 10}"
@@ -154,7 +134,7 @@ def plot_curves(study: Study, out_base: Path, smooth: int = 10,
     smoothing = "no smoothing" if smooth == 1 else f"moving average over {smooth} epochs"
     fig.suptitle(f"Evaluation return\nmean over seeds ± {spread_kind}; {smoothing}",
                  fontsize=10)
-    return _save(fig, out_base)
+    return save_figure(fig, out_base, tight_layout=True)
 
 
 def sensitivity_key(study: Study, key: str | None) -> str:
@@ -232,7 +212,7 @@ def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
     """Final return against the grid parameter, error bars = the spread; PNG and PDF."""
     key = sensitivity_key(study, key)
     data = sensitivity(study, key, metric, last, spread_kind)
-    fig, axes = _figure(len(data))
+    fig, axes = panel_figure(len(data))
     for ax, (setting, lines) in zip(axes, data.items(), strict=True):
         all_x = [x for ln in lines for x in ln.x]
         numeric = all(isinstance(x, int | float) and not isinstance(x, bool) for x in all_x)
@@ -254,7 +234,7 @@ def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
     what = metric or "last100 on GridChaos, last8pct otherwise"
     fig.suptitle(f"Final return against {key}\nmean over seeds ± {spread_kind}; {what}",
                  fontsize=10)
-    return _save(fig, out_base)
+    return save_figure(fig, out_base, tight_layout=True)
 
 
 @dataclass(frozen=True)
@@ -297,7 +277,7 @@ def runtimes(study: Study, spread_kind: str = "std"
 def plot_runtime(study: Study, out_base: Path, spread_kind: str = "half-std") -> list[Path]:
     """Bars of wall time per env step relative to SAC, one panel per setting; PNG and PDF."""
     data = runtimes(study, spread_kind)
-    fig, axes = _figure(len(data))
+    fig, axes = panel_figure(len(data))
     for ax, (setting, (ref, is_sac, rows)) in zip(axes, data.items(), strict=True):
         xs = np.arange(len(rows))
         ratios = np.array([r.ratio for r in rows])
@@ -326,7 +306,7 @@ def plot_runtime(study: Study, out_base: Path, spread_kind: str = "half-std") ->
         against = "SAC (where a setting has no SAC run: its first algorithm)"
     fig.suptitle(f"Wall time per env step relative to {against}\nmean over seeds "
                  f"± {spread_kind}", fontsize=10)
-    return _save(fig, out_base)
+    return save_figure(fig, out_base, tight_layout=True)
 
 
 def visit_panels(study: Study, start: int | None = None, stop: int | None = None

@@ -36,6 +36,7 @@ from torch import Tensor
 from ovde.callbacks import StateVisits, VisitWindows, position_spec
 from ovde.checkpoint import find_checkpoint, load_checkpoint
 from ovde.config import Config, ConfigError, OACConfig, OVDConfig
+from ovde.drawing import new_figure, save_figure
 from ovde.oac_math import oac_upper_bound
 from ovde.ovd_math import ovd_terms
 
@@ -409,24 +410,6 @@ def run_visit_windows(run_dir: Path) -> tuple[VisitWindows, dict[str, Any]]:
 
 
 # -- drawing ----------------------------------------------------------------------------------
-def _figure(size: tuple[float, float]):  # type: ignore[no-untyped-def]
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, dpi=100)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save_figure(fig: Any, out_base: Path) -> list[Path]:
-    """``out_base``.png and .pdf."""
-    out_base.parent.mkdir(parents=True, exist_ok=True)
-    paths = [out_base.with_suffix(".png"), out_base.with_suffix(".pdf")]
-    for p in paths:
-        fig.savefig(p)
-    return paths
-
-
 def write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as fh:
@@ -479,7 +462,7 @@ BAR_SERIES: tuple[tuple[str, str], ...] = (
 def plot_actions(data: ActionsData, out_base: Path, title: str) -> list[Path]:
     """Grouped bars per action: the Fig. 3c quantities (left) and DOAC's Q_UB beside the mean
     Q (right); PNG, PDF and CSV (one row per action)."""
-    fig = _figure((11.0, 4.6))
+    fig = new_figure((11.0, 4.6))
     left, right = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     n = len(data.labels)
     x = np.arange(n)
@@ -535,7 +518,7 @@ def plot_map(data: MapData, out_base: Path, title: str, env_unwrapped: Any = Non
     dy = (data.ys[1] - data.ys[0]) if data.ys.size > 1 else 1.0
     extent = (data.xs[0] - dx / 2, data.xs[-1] + dx / 2, data.ys[0] - dy / 2,
               data.ys[-1] + dy / 2)
-    fig = _figure((13.5, 4.4))
+    fig = new_figure((13.5, 4.4))
     for i, (key, label, short) in enumerate(MAP_PANELS):
         ax = fig.add_subplot(1, 3, i + 1)
         draw_heatmap(fig, ax, data.values[key], extent, short, cmap="magma")
@@ -576,7 +559,7 @@ def plot_visits(panels: Sequence[tuple[str, np.ndarray]], extent: Sequence[float
     unreadable); PNG, PDF and CSV."""
     cols = min(VISIT_COLUMNS, len(panels))
     rows = -(-len(panels) // cols)
-    fig = _figure((4.4 * cols + 0.6, 4.3 * rows))
+    fig = new_figure((4.4 * cols + 0.6, 4.3 * rows))
     top = max(1.0, *(float(c.max()) for _, c in panels))
     for i, (name, counts) in enumerate(panels):
         ax = fig.add_subplot(rows, cols, i + 1)
