@@ -26,9 +26,7 @@ import numpy as np
 import torch
 
 from ovde.analysis.inspect import action_values, load_run, policy_mean_action
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from summarize import setting_of  # noqa: E402  (the study scripts' one shared helper)
+from ovde.analysis.report import fmt_cell, group_means, markdown_table, setting_of
 
 COLS = ("share", "sigma_aleatoric", "sigma_epistemic", "phi", "m")
 
@@ -78,10 +76,20 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     return rows
 
 
-def fmt(v: object) -> str:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.4g}"
-    return str(v)
+def report_lines(rows: list[dict[str, object]]) -> list[str]:
+    """by_region.md's lines: the per-algorithm-and-region means, then every run's rows."""
+    cols = ["algo", "seed", "env_steps", "region", "states", *COLS]
+    groups = group_means(rows, lambda r: (str(r["algo"]), str(r["region"])), COLS)
+    lines = ["Per algorithm and noise region: means over its runs of the critics' values at "
+             "the replay buffer's states and the policy's mean action, at each run's last "
+             "checkpoint (share: the region's fraction of those states). Made by "
+             "`studies/by_region.py` from the runs' checkpoints.", "",
+             *markdown_table(["algorithm", "region", "runs", *COLS],
+                             [[algo, region, str(n), *cells]
+                              for (algo, region), n, cells in groups], right_from=2)]
+    lines += ["", "Per run:", "",
+              *markdown_table(cols, [[fmt_cell(r[k]) for k in cols] for r in rows])]
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,24 +107,9 @@ def main(argv: list[str] | None = None) -> int:
         w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()
         w.writerows(rows)
-    lines = ["Per algorithm and noise region: means over its runs of the critics' values at "
-             "the replay buffer's states and the policy's mean action, at each run's last "
-             "checkpoint (share: the region's fraction of those states). Made by "
-             "`studies/by_region.py` from the runs' checkpoints.", "",
-             "| algorithm | region | runs | " + " | ".join(COLS) + " |",
-             "|---|---|---:|" + "---:|" * len(COLS)]
-    keys = sorted({(str(r["algo"]), str(r["region"])) for r in rows})
-    for algo, region in keys:
-        rs = [r for r in rows if r["algo"] == algo and r["region"] == region]
-        means = []
-        for k in COLS:
-            v = [float(r[k]) for r in rs if not math.isnan(float(r[k]))]  # type: ignore[arg-type]
-            means.append(fmt(float(np.mean(v))) if v else "nan")
-        lines.append(f"| {algo} | {region} | {len(rs)} | " + " | ".join(means) + " |")
-    lines += ["", "Per run:", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(fmt(r[k]) for k in cols) + " |" for r in rows]
+    lines = report_lines(rows)
     (args.study / "by_region.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines[:4 + len(keys)]))
+    print("\n".join(lines[:4 + len({(r["algo"], r["region"]) for r in rows})]))
     return 0
 
 

@@ -28,17 +28,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ovde.analysis.tables import warmup_epochs
-from ovde.runs import last_fraction_mean
+from ovde.analysis.report import fmt_cell, group_means, markdown_table, setting_of
+from ovde.scoring import last_fraction_mean, warmup_epochs
 
 DIAG = ("sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm")
 LAST = ("sigma_aleatoric", "shift_norm")
-
-
-def setting_of(run: Path, algo: str) -> str:
-    """The algorithm and the run id's grid values (docs/experiments.md, run ids)."""
-    grid = [part for part in run.name.split("__")[2:] if "=" in part]
-    return " ".join([algo, *grid])
 
 
 def run_row(run: Path) -> dict[str, object]:
@@ -73,12 +67,6 @@ def run_row(run: Path) -> dict[str, object]:
     return out
 
 
-def fmt(v: object) -> str:
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else f"{v:.4g}"
-    return "-" if v is None else str(v)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("study", type=Path)
@@ -96,27 +84,18 @@ def main(argv: list[str] | None = None) -> int:
         w.writeheader()
         for r in rows:
             w.writerow({k: r[k] for k in cols})
-    algos = sorted({str(r["algo"]) for r in rows})
     num = [*DIAG, *last, "visits_x_pos", "visits_quadrant_1"]
+    groups = group_means(rows, lambda r: str(r["algo"]), num)
     lines = ["Per algorithm: the mean over its finished seeds of each run's mean after the "
              "warm-up (explorer diagnostics; nan where the explorer logs none) and of the "
              "fraction of its training steps' states with x >= 0 and in the first quadrant. "
              "Made by `studies/summarize.py` from the run files.", "",
-             "| algorithm | seeds | " + " | ".join(num) + " |",
-             "|---|---:|" + "---:|" * len(num)]
-    for a in algos:
-        rs = [r for r in rows if r["algo"] == a]
-        means = []
-        for k in num:
-            vals = [float(r[k]) for r in rs if not math.isnan(float(r[k]))]  # type: ignore[arg-type]
-            means.append(fmt(float(np.mean(vals))) if vals else "nan")
-        lines.append(f"| {a} | {len(rs)} | " + " | ".join(means) + " |")
-    lines += ["", "Per run:", "", "| " + " | ".join(cols) + " |",
-              "|" + "---|" * len(cols)]
-    for r in rows:
-        lines.append("| " + " | ".join(fmt(r[k]) for k in cols) + " |")
+             *markdown_table(["algorithm", "seeds", *num],
+                             [[a, str(n), *cells] for a, n, cells in groups], right_from=1)]
+    lines += ["", "Per run:", "",
+              *markdown_table(cols, [[fmt_cell(r[k]) for k in cols] for r in rows])]
     (args.study / "diagnostics.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines[:4 + len(algos)]))
+    print("\n".join(lines[:4 + len(groups)]))
     return 0
 
 

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from ovde.analysis.collect import Run, Study, setting_label
+from ovde.analysis.report import markdown_table
 from ovde.config import ConfigError
 from ovde.scoring import METRICS, check_choice, warmup_epochs, window_size
 
@@ -306,23 +307,13 @@ def _result_cells(r: ResultRow, last: int) -> list[str]:
             _num(r.mean), _num(r.spread), str(len(r.seeds)), r.frg]
 
 
-def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]], right_from: int) -> str:
-    def esc(c: str) -> str:
-        return c.replace("|", "\\|")
-
-    lines = ["| " + " | ".join(header) + " |",
-             "|" + "|".join("---" if i < right_from else "---:" for i in range(len(header)))
-             + "|"]
-    lines += ["| " + " | ".join(esc(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
 def results_markdown(rows: Sequence[ResultRow], spread_kind: str = "std",
                      last: int = 100) -> str:
     header = ["setting", "algorithm", "metric", "epochs", "return", SPREAD_HEADER[spread_kind],
               "seeds", "FRG"]
     return (caption(spread_kind, last) + "\n\n"
-            + _markdown(header, [_result_cells(r, last) for r in rows], right_from=3) + "\n")
+            + "\n".join(markdown_table(header, [_result_cells(r, last) for r in rows],
+                                        right_from=3)) + "\n")
 
 
 def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
@@ -399,8 +390,8 @@ def iqm_markdown(rows: Sequence[IQMRow], reps: int, seed: int) -> str:
     cells = [[setting_label(r.setting), r.algorithm, str(r.seeds), _num(r.iqm), _num(r.low),
               _num(r.high)] for r in rows]
     return (iqm_caption(reps, seed) + "\n\n"
-            + _markdown(["setting", "algorithm", "seeds", "IQM", "95% CI low", "95% CI high"],
-                        cells, right_from=2) + "\n")
+            + "\n".join(markdown_table(["setting", "algorithm", "seeds", "IQM", "95% CI low",
+                                         "95% CI high"], cells, right_from=2)) + "\n")
 
 
 def iqm_csv(rows: Sequence[IQMRow]) -> str:
@@ -421,8 +412,8 @@ def pi_markdown(rows: Sequence[PIRow], reps: int, seed: int) -> str:
     cells = [[setting_label(r.setting), r.x, r.y, f"{r.seeds_x} / {r.seeds_y}", _num(r.p, 3),
               _num(r.low, 3), _num(r.high, 3)] for r in rows]
     return (pi_caption(reps, seed) + "\n\n"
-            + _markdown(["setting", "X", "Y", "seeds", "P(X > Y)", "95% CI low",
-                         "95% CI high"], cells, right_from=3) + "\n")
+            + "\n".join(markdown_table(["setting", "X", "Y", "seeds", "P(X > Y)", "95% CI low",
+                                         "95% CI high"], cells, right_from=3)) + "\n")
 
 
 def pi_csv(rows: Sequence[PIRow]) -> str:
