@@ -135,7 +135,9 @@ def test_behaviour_mean_equals_the_explorer_on_the_same_actor_and_critics(cfg) -
         want = oac_explorer.behaviour_mean(obs_t, mu_t, log_std.exp(), model.critic, cfg)
     assert got.mean.shape == (6, 2)
     assert torch.equal(got.mean, want.mean)
-    assert got.diagnostics.keys() == want.diagnostics.keys()
+    # The explorer object adds OVD's indicator m < 0 to the stateless function's diagnostics.
+    extra = {"frac_m_negative"} if explorer == "ovd" else set()
+    assert got.diagnostics.keys() == want.diagnostics.keys() | extra
     for key in want.diagnostics:
         assert torch.equal(got.diagnostics[key], want.diagnostics[key]), key
     assert (got.mean - mu_t).abs().max() > 0  # the shift is not trivially zero
@@ -227,8 +229,8 @@ def test_diagnostics_are_logged_as_means_over_the_steps_since_the_dump(
     def spy(obs):
         a, out = act(obs)
         diag = dict(out.diagnostics)
-        if "m" in diag:
-            diag["frac_m_negative"] = (diag["m"] < 0).float()
+        if "m" in diag:  # reported by the explorer: the indicator m < 0
+            assert torch.equal(diag["frac_m_negative"], (diag["m"] < 0).float())
         per_step.append({k: float(v.mean()) for k, v in diag.items()})
         return a, out
 

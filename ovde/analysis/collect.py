@@ -131,14 +131,22 @@ class Study:
 
 
 def applies(key: str, algo: str) -> bool:
-    """False for an explorer's settings (``ovd.*``, ``oac.*``, ``rnd.*``) on an algorithm
-    whose explorer is another one (``ovd.ovd_gradient`` means nothing to dsac)."""
-    from ovde.registry import ALGORITHMS
+    """False for an explorer's settings (``ovd.*``, ``oac.*``, ``rnd.*``, an extension's
+    ``extensions.<key>.*``: the ``config_key`` of a registered explorer) on an algorithm whose
+    explorer is another one (``ovd.ovd_gradient`` means nothing to dsac). Asks the registry,
+    which imports the explorers (and torch) the first time a key could be one's."""
+    from ovde.config import nested_sections
+    from ovde.registry import ALGORITHMS, components
 
-    prefix = key.split(".", 1)[0]
-    if prefix not in ("ovd", "oac", "rnd") or algo not in ALGORITHMS:
+    parts = key.split(".")
+    section = parts[1] if parts[0] == "extensions" and len(parts) > 2 else parts[0]
+    if algo not in ALGORITHMS or (section not in nested_sections() and parts[0] != "extensions"):
         return True
-    return ALGORITHMS[algo].explorer == prefix
+    explorers = components("explorer")
+    if section not in {e.config_key for e in explorers.values()}:
+        return True
+    own = explorers.get(ALGORITHMS[algo].explorer)
+    return own is not None and own.config_key == section
 
 
 def short_key(key: str) -> str:

@@ -362,7 +362,7 @@ def plot_visit_heatmaps(study: Study, out_base: Path, start: int | None = None,
                         stop: int | None = None) -> list[Path]:
     """Fig. 7a-c: the runs' state-visit heatmaps side by side on one log colour scale over the
     same window of env steps; PNG, PDF and CSV (one row per cell, a column per run)."""
-    from ovde.analysis.inspect import plot_visits
+    from ovde.analysis.inspect_draw import plot_visits
 
     panels, extent, a, b, env = visit_panels(study, start, stop)
     return plot_visits(panels, extent, out_base,

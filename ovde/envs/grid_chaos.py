@@ -69,6 +69,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ovde.envs.grid_chaos_render import MapCanvas
+
 Segment = tuple[float, float, float, float]
 """A wall ``(x0, y0, x1, y1)``."""
 
@@ -269,7 +271,8 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
         self._y = 0.0
         self._steps = 0
         self._stuck = False
-        self._background: np.ndarray | None = None
+        self._canvas: MapCanvas | None = None
+        """Draws the frames; made (with the fixed background) on the first ``render()``."""
 
     # ----------------------------------------------------------------------------- geometry
     def _overlaps_wall(self, x: float, y: float) -> bool:
@@ -422,81 +425,13 @@ class GridChaos(gym.Env[np.ndarray, np.ndarray]):
         self._x, self._y = float(state["x"]), float(state["y"])
         self._steps, self._stuck = int(state["steps"]), bool(state["stuck"])
 
-    # ------------------------------------------------------------------------------ drawing
-    def _to_pixel(self, x: float, y: float) -> tuple[float, float]:
-        n = self.render_size
-        return (x + 1.0) * 0.5 * (n - 1), (1.0 - y) * 0.5 * (n - 1)
-
-    def _draw_background(self) -> np.ndarray:
-        n = self.render_size
-        img = np.empty((n, n, 3), dtype=np.uint8)
-        # Quadrant shading: white at zero variance, towards orange at the largest of
-        # max(0.5, variances) (0.5 is the largest variance in the paper's presets).
-        top = max(0.5, *self.noise_variances)
-        cols = np.arange(n)
-        right = cols >= (n - 1) / 2.0
-        for q, var in zip((1, 2, 3, 4), self.noise_variances, strict=True):
-            rows = slice(0, n // 2) if q in (1, 2) else slice(n // 2, n)
-            mask = right if q in (1, 4) else ~right
-            k = var / top
-            colour = np.array([255, 255 - 110 * k, 255 - 200 * k]).round().astype(np.uint8)
-            img[rows, mask] = colour
-        yy, xx = np.mgrid[0:n, 0:n]
-        self._grid = (xx.astype(np.float64), yy.astype(np.float64))
-        # Goal: the square minus the triangle (Appendix D.1), dark blue.
-        gx, gy = self.goal
-        h = self._half
-        inside_sq = self._polygon_mask([(gx - h, gy - h), (gx + h, gy - h), (gx + h, gy + h),
-                                        (gx - h, gy + h)])
-        tri = self._polygon_mask([(gx + vx, gy + vy) for vx, vy in self._verts])
-        img[inside_sq & ~tri] = (20, 40, 140)
-        # Quadrant boundaries (the axes), grey.
-        self._draw_line(img, -1.0, 0.0, 1.0, 0.0, (170, 170, 170), width=0.6)
-        self._draw_line(img, 0.0, -1.0, 0.0, 1.0, (170, 170, 170), width=0.6)
-        # Walls, black, 2 px.
-        for x0, y0, x1, y1 in self.walls:
-            self._draw_line(img, x0, y0, x1, y1, (0, 0, 0), width=2.0)
-        # Start rectangle outline, cyan.
-        lx, ly = self.start_low
-        hx, hy = self.start_high
-        for a, b in (((lx, ly), (hx, ly)), ((hx, ly), (hx, hy)), ((hx, hy), (lx, hy)),
-                     ((lx, hy), (lx, ly))):
-            self._draw_line(img, *a, *b, (0, 170, 190), width=1.0)
-        return img
-
-    def _polygon_mask(self, pts: Sequence[tuple[float, float]]) -> np.ndarray:
-        """Pixels inside a convex polygon given counter-clockwise in map coordinates."""
-        xx, yy = self._grid
-        mask = np.ones(xx.shape, dtype=bool)
-        pix = [self._to_pixel(px, py) for px, py in pts]
-        for (ax, ay), (bx, by) in zip(pix, pix[1:] + pix[:1], strict=True):
-            # Pixel y points down, so counter-clockwise in the map is clockwise here.
-            mask &= (bx - ax) * (yy - ay) - (by - ay) * (xx - ax) <= 0.5
-        return mask
-
-    def _draw_line(self, img: np.ndarray, x0: float, y0: float, x1: float, y1: float,
-                   colour: tuple[int, int, int], width: float) -> None:
-        xx, yy = self._grid
-        (ax, ay), (bx, by) = self._to_pixel(x0, y0), self._to_pixel(x1, y1)
-        dx, dy = bx - ax, by - ay
-        ll = dx * dx + dy * dy
-        t = np.clip(((xx - ax) * dx + (yy - ay) * dy) / ll, 0.0, 1.0) if ll > 0 else 0.0
-        dist2 = (xx - ax - t * dx) ** 2 + (yy - ay - t * dy) ** 2
-        img[dist2 <= width * width] = colour
-
     def render(self) -> np.ndarray | None:
         """An RGB image of the map: quadrant noise as shading (darker orange = more noise),
         walls and gate in black, the goal in dark blue, the start rectangle outlined in cyan,
-        the agent as a cyan triangle with its reference point in red (Figure 5's colours)."""
+        the agent as a cyan triangle with its reference point in red (Figure 5's colours;
+        ``ovde.envs.grid_chaos_render``)."""
         if self.render_mode != "rgb_array":
             return None
-        if self._background is None:
-            self._background = self._draw_background()
-        img = self._background.copy()
-        x, y = self._x, self._y
-        tri = self._polygon_mask([(x + vx, y + vy) for vx, vy in self._verts])
-        img[tri] = (0, 200, 220) if not self._stuck else (120, 120, 120)
-        px, py = self._to_pixel(x, y)
-        xx, yy = self._grid
-        img[(xx - px) ** 2 + (yy - py) ** 2 <= 2.5] = (220, 30, 30)
-        return img
+        if self._canvas is None:
+            self._canvas = MapCanvas(self)
+        return self._canvas.frame(self._x, self._y, self._stuck)

@@ -38,8 +38,6 @@ from gymnasium import spaces
 from torch import Tensor
 
 from ovde.config import OACConfig, OVDConfig
-from ovde.explorers import oac as oac_explorer
-from ovde.explorers import ovd as ovd_explorer
 
 try:
     from sb3_contrib import TQC
@@ -53,9 +51,6 @@ except ImportError as exc:  # pragma: no cover - exercised only without the extr
 if TYPE_CHECKING:
     from ovde.explorers.base import ExploreOutput
 
-EXPLORER_CONFIGS: dict[str, type[OVDConfig] | type[OACConfig]] = {
-    "ovd": OVDConfig, "oac": OACConfig}
-"""``explorer`` name -> its config class."""
 
 LOG_PREFIX = "explore/"
 """Logger key prefix of the explorer's diagnostics (``explore/sigma_epistemic``, ...)."""
@@ -65,15 +60,25 @@ _SEED_STREAM = 0x0DE5B3
 generator: a stream of its own, not the global torch stream that SB3 seeds with ``seed``."""
 
 
+def explorer_config_class(explorer: str) -> type[Any]:
+    """The config class ``explorer`` was registered with (``register_explorer(...,
+    config_cls=...)``); ValueError listing the explorers that have one otherwise."""
+    from ovde.registry import components
+
+    classes = {name: e.config_cls for name, e in components("explorer").items()
+               if e.config_cls is not None}
+    if explorer not in classes:
+        raise ValueError(f"explorer={explorer!r}: unknown; choose one of "
+                         f"{', '.join(sorted(classes))}")
+    return classes[explorer]  # type: ignore[return-value]
+
+
 def build_explorer_config(explorer: str,
                           config: OVDConfig | OACConfig | dict[str, Any] | None
                           ) -> OVDConfig | OACConfig:
     """The validated config of ``explorer``: the object itself, its defaults for None, or a
     dict of its fields (ints accepted for floats). One-line ValueError otherwise."""
-    if explorer not in EXPLORER_CONFIGS:
-        raise ValueError(f"explorer={explorer!r}: unknown; choose one of "
-                         f"{', '.join(sorted(EXPLORER_CONFIGS))}")
-    cls = EXPLORER_CONFIGS[explorer]
+    cls = explorer_config_class(explorer)
     if config is None:
         config = cls()
     elif isinstance(config, dict):
@@ -178,15 +183,20 @@ class BehaviourPolicyMixin:
         return mean, log_std.exp()
 
     def _explore(self, obs_t: Tensor, mean: Tensor, std: Tensor) -> ExploreOutput:
-        cfg = self._explorer_config
-        critic = self._critic_fn()
-        # The critics are trained on SB3's [-1, 1] actions: scale 1, bias 0 (module docstring).
-        if isinstance(cfg, OVDConfig):
-            return ovd_explorer.behaviour_mean(obs_t, mean, std, critic, cfg, action_scale=1.0,
-                                               action_bias=0.0,
-                                               generator=self._behaviour_generator)
-        return oac_explorer.behaviour_mean(obs_t, mean, std, critic, cfg, action_scale=1.0,
-                                           action_bias=0.0)
+        return self._explorer.behaviour_mean(  # type: ignore[no-any-return]
+            obs_t, mean, std, self._critic_fn())
+
+    def _build_explorer(self) -> Any:
+        """The explorer object its registration builds, with this model's settings and
+        behaviour generator; action scale 1 and bias 0, the defaults, since the critics are
+        trained on SB3's [-1, 1] actions (module docstring)."""
+        from ovde.registry import BuildContext, get_component
+
+        space = self.observation_space
+        ctx = BuildContext(None, int(space.shape[0]),  # type: ignore[index]
+                           int(self.policy.action_space.shape[0]), str(self.device),
+                           self._behaviour_generator)
+        return get_component("explorer", self.explorer).factory(self._explorer_config, ctx)
 
     def behaviour_action(self, observation: np.ndarray) -> tuple[np.ndarray, ExploreOutput]:
         """One draw of pi_E at a batch of observations [B, O]: the action in the env's units
@@ -223,12 +233,11 @@ class BehaviourPolicyMixin:
 
     def _record_diagnostics(self, diagnostics: dict[str, Tensor]) -> None:
         """Each diagnostic's mean over the step's envs, averaged over the steps since the last
-        dump (``logger.record_mean``); ``frac_m_negative`` is the share of states with m < 0."""
+        dump (``logger.record_mean``; OVD's ``frac_m_negative`` is the share of states with
+        m < 0)."""
         if not diagnostics:
             return
         items = dict(diagnostics)
-        if "m" in items:
-            items["frac_m_negative"] = (items["m"] < 0).to(items["m"].dtype)
         values = torch.stack([v.mean() for v in items.values()]).tolist()  # one device sync
         for key, value in zip(items, values, strict=True):
             self.logger.record_mean(LOG_PREFIX + key, value)
@@ -239,6 +248,7 @@ class BehaviourPolicyMixin:
         self._seed_behaviour_generator(self.seed)
         super()._setup_model()  # type: ignore[misc]  # calls set_random_seed(self.seed)
         self._check_setup()
+        self._explorer = self._build_explorer()
         saved = self.__dict__.pop("_behaviour_generator_state", None)
         if saved is not None:  # SB3's load sets the saved attributes before _setup_model
             if saved["device"] == self._behaviour_generator.device.type:
@@ -286,7 +296,7 @@ class BehaviourPolicyMixin:
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(),  # type: ignore[misc]
-                "_behaviour_generator", "_explorer_config"]
+                "_behaviour_generator", "_explorer_config", "_explorer"]
 
 
 class OVDTQC(BehaviourPolicyMixin, TQC):
@@ -337,5 +347,5 @@ class OACSAC(BehaviourPolicyMixin, SAC):
         return scalar_critics
 
 
-__all__ = ["EXPLORER_CONFIGS", "LOG_PREFIX", "BehaviourPolicyMixin", "OACSAC", "OVDTQC",
-           "build_explorer_config"]
+__all__ = ["LOG_PREFIX", "BehaviourPolicyMixin", "OACSAC", "OVDTQC", "build_explorer_config",
+           "explorer_config_class"]
