@@ -80,10 +80,84 @@ class AlgorithmSpec:
     description: str = ""
 
 
+PLUGIN_GROUP = "ovde.plugins"
+"""The entry-point group of extension packages (docs/extending.md, "A plugin package"): each
+entry point names a module whose import registers the package's algorithms, learners,
+explorers and envs, or a function that does so when called."""
+
+_plugins_loaded = False
+
+
+def load_plugins() -> list[str]:
+    """Import (or call) every ``ovde.plugins`` entry point once per process; the names of
+    those loaded. A plugin that fails to load is a warning naming it, not an error: the
+    other algorithms stay usable. Called the first time anything consults the registry
+    (``ALGORITHMS``, a component lookup), so ``import ovde`` stays fast and the CLI, the
+    Trainer and the analysis all see the plugins' names."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return []
+    _plugins_loaded = True  # first: a plugin that consults the registry does not recurse
+    from importlib.metadata import entry_points
+
+    loaded = []
+    for ep in sorted(entry_points(group=PLUGIN_GROUP), key=lambda e: e.name):
+        try:
+            obj = ep.load()
+            if callable(obj):
+                obj()
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break ovde
+            import warnings
+
+            from ovde.errors import one_line
+
+            warnings.warn(f"ovde plugin {ep.name!r} ({ep.value}) failed to load: "
+                          f"{one_line(exc)}", stacklevel=2)
+            continue
+        loaded.append(ep.name)
+    return loaded
+
+
+class _AlgorithmTable(dict[str, "AlgorithmSpec"]):
+    """``ALGORITHMS``: a dict that loads the plugins (``load_plugins``) before it is read."""
+
+    def __getitem__(self, name: str) -> AlgorithmSpec:
+        load_plugins()
+        return super().__getitem__(name)
+
+    def __contains__(self, name: object) -> bool:
+        load_plugins()
+        return super().__contains__(name)
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().__iter__()
+
+    def __len__(self) -> int:
+        load_plugins()
+        return super().__len__()
+
+    def get(self, name: str, default: Any = None) -> Any:  # type: ignore[override]
+        load_plugins()
+        return super().get(name, default)
+
+    def keys(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().keys()
+
+    def values(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().values()
+
+    def items(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().items()
+
+
 _COMPONENTS: dict[Kind, dict[str, ComponentEntry]] = {"learner": {}, "explorer": {}}
 _LOADED: set[Kind] = set()
-ALGORITHMS: dict[str, AlgorithmSpec] = {}
-"""Every named algorithm, by name (``ovde.ALGORITHMS``)."""
+ALGORITHMS: dict[str, AlgorithmSpec] = _AlgorithmTable()
+"""Every named algorithm, by name (``ovde.ALGORITHMS``), the plugins' included."""
 
 
 def _load_builtins(kind: Kind) -> None:
@@ -91,6 +165,7 @@ def _load_builtins(kind: Kind) -> None:
         _LOADED.add(kind)
         for module in BUILTIN_MODULES[kind]:
             importlib.import_module(module)
+    load_plugins()
 
 
 def _register(kind: Kind, name: str, factory: Callable[[Any, BuildContext], Any],
@@ -136,7 +211,7 @@ def register_algorithm(name: str, learner: str, explorer: str,
     The learner and explorer names are checked when a run is built (looking them up here
     would import torch)."""
     spec = AlgorithmSpec(name, learner, explorer, tuple((overrides or {}).items()), description)
-    old = ALGORITHMS.get(name)
+    old = dict.get(ALGORITHMS, name)  # not ALGORITHMS.get: registering loads no plugin
     if old is not None and old != spec:
         raise ValueError(f"algorithm {name!r} is already registered as {old}")
     ALGORITHMS[name] = spec

@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import csv
 import dataclasses
+import os
 import subprocess
 import sys
 import typing
@@ -431,3 +432,60 @@ def test_the_extending_guide_runs_as_written():
     finally:
         registry.unregister("algorithm", "dsac_shift")
         registry.unregister("explorer", "constant_shift")
+
+
+# -- plugins -----------------------------------------------------------------------------------
+PLUGIN = '''"""A tiny ovde plugin: one explorer and one algorithm, registered on import."""
+import ovde
+
+
+def _build(settings, ctx):
+    from ovde.explorers.sampling import SamplingExplorer
+
+    return SamplingExplorer()
+
+
+ovde.register_explorer("demo_sampling", _build, columns=("demo_column",),
+                       description="a ~ pi_T, from a plugin")
+ovde.register_algorithm("demo_dsac", "dsac", "demo_sampling", description="a plugin's algorithm")
+'''
+
+
+def _install_plugin(target: Path, entry_points: str) -> None:
+    """What ``pip install`` leaves in a target folder: the package and a dist-info whose
+    entry_points.txt importlib.metadata reads. Nothing outside ``target`` is touched."""
+    (target / "ovde_demo_plugin").mkdir(parents=True)
+    (target / "ovde_demo_plugin" / "__init__.py").write_text(PLUGIN)
+    info = target / "ovde_demo_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ovde-demo-plugin\n"
+                                   "Version: 0.1\n")
+    (info / "entry_points.txt").write_text(entry_points)
+
+
+def test_a_plugin_package_reaches_the_cli_through_its_entry_point(tmp_path):
+    site = tmp_path / "site"
+    _install_plugin(site, "[ovde.plugins]\ndemo = ovde_demo_plugin\n")
+    env = {**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{PKG.parent}"}
+    run_dir = tmp_path / "run"
+    sets = [a for k, v in TINY.items() if k not in ("env_id", "hidden_sizes")
+            for a in ("--set", f"{k}={v}")]
+    proc = subprocess.run([sys.executable, "-m", "ovde.cli", "train", "--algo", "demo_dsac",
+                           "--env", TINY["env_id"], "--set", "hidden_sizes=[16,16]", *sets,
+                           "--run-dir", str(run_dir)],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    with (run_dir / "metrics.csv").open() as fh:
+        header = next(csv.reader(fh))
+    # The plugin's declared column follows the built-in ones.
+    assert header[:len(fixed_columns()) + 1] == [*fixed_columns(), "demo_column"]
+    assert "algo: demo_dsac" in (run_dir / "config.yaml").read_text()
+    # ovde is importable without the plugin loaded, and a broken one is a warning, not a crash.
+    (site / "ovde_demo_plugin-0.1.dist-info" / "entry_points.txt").write_text(
+        "[ovde.plugins]\nbroken = no_such_module_xyz\ndemo = ovde_demo_plugin\n")
+    code = ("import sys, ovde; from ovde import registry; assert not registry._plugins_loaded; "
+            "assert 'demo_dsac' in ovde.ALGORITHMS; print(registry._plugins_loaded)")
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "True", proc.stderr
+    assert "ovde plugin 'broken' (no_such_module_xyz) failed to load" in proc.stderr

@@ -105,7 +105,6 @@ class ActionShiftExplorer:
     """Shared plumbing for explorers that only shift the mean: no reward change, no state."""
 
     name = "base"
-    uses_critic = True
 
     def train_reward(self, obs: Tensor, reward: Tensor, next_obs: Tensor) -> Tensor:
         return reward

@@ -54,7 +54,6 @@ class RNDExplorer:
     """Owns the target and predictor networks, the predictor's optimiser and running stats."""
 
     name = "rnd"
-    uses_critic = False
 
     def __init__(self, config: RNDConfig, obs_dim: int, generator: torch.Generator,
                  device: torch.device | str = "cpu") -> None:

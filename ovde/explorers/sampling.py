@@ -17,7 +17,6 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
 
 class SamplingExplorer(ActionShiftExplorer):
     name = "sampling"
-    uses_critic = False
 
     def behaviour_mean(self, obs: Tensor, pre_tanh_mean: Tensor, std: Tensor,
                        critic: CriticFn) -> ExploreOutput:
