@@ -216,3 +216,43 @@ def test_fast_adam_takes_its_direct_path_on_the_private_api(monkeypatch):
     assert len(calls) == 2
     assert calls[0] == ["amsgrad", "beta1", "beta2", "eps", "found_inf", "grad_scale", "lr",
                         "maximize", "weight_decay"]
+
+
+def test_fast_adam_is_used_only_where_the_capability_check_passes(monkeypatch):
+    # This build passes the check (the test above pins its direct path). A build without the
+    # private kernel, or one whose Adam.step no longer does what the direct call does (here:
+    # a step that also nudges the parameters), fails it, and FastAdam is then plain Adam.step.
+    assert base.fast_adam_available()
+    cfg = Config(algo="dsac", hidden_sizes=(16, 16), n_quantiles=4, batch_size=32)
+
+    def params_after_two_updates():
+        learner = DSAC(cfg, 5, 2, torch.Generator().manual_seed(0))
+        for step in range(2):
+            learner.update(_batch(b=32, seed=step))
+        return learner, [p.detach().clone() for _, p in learner.named_parameters()]
+
+    _, fast = params_after_two_updates()
+    real_step = torch.optim.Adam.step
+    for broken in ("missing", "other numbers"):
+        base.fast_adam_available.cache_clear()
+        if broken == "missing":
+            monkeypatch.delattr(torch, "_fused_adam_")
+        else:
+            def nudging_step(self, closure=None):
+                out = real_step(self, closure)
+                with torch.no_grad():
+                    for group in self.param_groups:
+                        torch._foreach_add_(group["params"], 1e-7)
+                return out
+
+            monkeypatch.setattr(torch.optim.Adam, "step", nudging_step)
+        assert not base.fast_adam_available()
+        monkeypatch.undo()
+        # The learner itself (with the real kernel back) still trains, through Adam.step.
+        monkeypatch.setattr(base, "fast_adam_available", lambda: False)
+        learner, slow = params_after_two_updates()
+        assert learner.critic_opt._fast_lists() is None
+        assert all(torch.equal(a, b) for a, b in zip(fast, slow, strict=True))
+        monkeypatch.undo()
+    base.fast_adam_available.cache_clear()
+    assert base.fast_adam_available()

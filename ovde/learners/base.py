@@ -8,6 +8,7 @@ loop averages them once per epoch, so there is no host sync in the hot loop.
 from __future__ import annotations
 
 import copy
+import functools
 from collections.abc import Iterator
 from typing import Any
 
@@ -24,8 +25,8 @@ COLUMNS: tuple[str, ...] = ("critic_loss", "actor_loss", "entropy_coef", "entrop
 """The metrics ``update`` returns that are fixed metrics.csv columns (the registrations of
 SAC and DSAC declare them; ``entropy_coef_loss`` and ``q_mean`` follow as extra columns)."""
 
-#: Step fused Adam through ``_fast_adam_step`` (docs/benchmarks.md); False:
-#: ``torch.optim.Adam.step``.
+#: Step fused Adam through ``_fast_adam_step`` (docs/benchmarks.md) where
+#: ``fast_adam_available()`` says this torch build supports it; False: ``torch.optim.Adam.step``.
 FAST_ADAM = True
 #: One backward and one fused Adam call for the actor and temperature steps.
 MERGE_ACTOR_TEMPERATURE = True
@@ -52,7 +53,8 @@ class FastAdam(torch.optim.Adam):
     def _fast_lists(self) -> tuple[tuple[float, ...], list[list[Tensor]]] | None:
         """(lr, beta1, beta2, weight_decay, eps) and [params, grads, m, v, steps], or None
         where the direct call would not be exactly ``Adam.step``."""
-        if not FAST_ADAM or len(self.param_groups) != 1 or self._optimizer_step_pre_hooks \
+        if not (FAST_ADAM and fast_adam_available()) or len(self.param_groups) != 1 \
+                or self._optimizer_step_pre_hooks \
                 or self._optimizer_step_post_hooks \
                 or _torch_optimizer._global_optimizer_pre_hooks \
                 or _torch_optimizer._global_optimizer_post_hooks:
@@ -110,12 +112,56 @@ def _fast_adam_step(opts: list[torch.optim.Optimizer]) -> bool:
             lst += extra
     params, grads, exp_avgs, exp_avg_sqs, steps = lists
     if params:
-        with torch.no_grad():
-            torch._foreach_add_(steps, 1)
-            torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False,
-                               lr=lr, beta1=beta1, beta2=beta2, weight_decay=weight_decay,
-                               eps=eps, maximize=False, grad_scale=None, found_inf=None)
+        _direct_fused_adam(params, grads, exp_avgs, exp_avg_sqs, steps,
+                           lr, beta1, beta2, weight_decay, eps)
     return True
+
+
+def _direct_fused_adam(params: list[Tensor], grads: list[Tensor], exp_avgs: list[Tensor],
+                       exp_avg_sqs: list[Tensor], steps: list[Tensor], lr: float, beta1: float,
+                       beta2: float, weight_decay: float, eps: float) -> None:
+    """What ``torch.optim.adam._fused_adam`` does for plain settings: the step counts + 1,
+    then the one ``torch._fused_adam_`` kernel (private torch API)."""
+    with torch.no_grad():
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False,
+                           lr=lr, beta1=beta1, beta2=beta2, weight_decay=weight_decay,
+                           eps=eps, maximize=False, grad_scale=None, found_inf=None)
+
+
+@functools.cache
+def fast_adam_available() -> bool:
+    """Whether this torch build supports ``FastAdam``'s direct call: the private functions
+    and hook registries it uses exist, and three direct steps on a 5-element problem give
+    parameters, moments and step counts bit-identical to ``Adam(fused=True).step``'s. Checked
+    once per process on CPU float32 tensors, with no random draw; when False every
+    ``FastAdam.step`` is ``Adam.step``."""
+    if not (hasattr(torch, "_fused_adam_") and hasattr(torch, "_foreach_add_")
+            and hasattr(_torch_optimizer, "_global_optimizer_pre_hooks")
+            and hasattr(_torch_optimizer, "_global_optimizer_post_hooks")):
+        return False
+    try:
+        ref_p = torch.nn.Parameter(torch.linspace(-1.0, 1.0, 5))
+        ref = torch.optim.Adam([ref_p], lr=1e-2, fused=True)
+        p = torch.nn.Parameter(ref_p.detach().clone())
+        opt = torch.optim.Adam([p], lr=1e-2, fused=True)
+        for k in range(3):
+            grad = torch.linspace(0.5, -0.3, 5) * (k + 1)
+            ref_p.grad, p.grad = grad.clone(), grad.clone()
+            ref.step()
+            if k == 0:  # the first step builds the state, as FastAdam's does
+                opt.step()
+                continue
+            state, group = opt.state[p], opt.param_groups[0]
+            beta1, beta2 = group["betas"]
+            _direct_fused_adam([p], [grad], [state["exp_avg"]], [state["exp_avg_sq"]],
+                               [state["step"]], group["lr"], beta1, beta2,
+                               group["weight_decay"], group["eps"])
+        want, got = ref.state[ref_p], opt.state[p]
+        return bool(torch.equal(ref_p, p) and all(torch.equal(want[k], got[k])
+                                                  for k in ("exp_avg", "exp_avg_sq", "step")))
+    except Exception:  # noqa: BLE001 - any failure of the private API: not supported
+        return False
 
 
 def step_together(*opts: torch.optim.Optimizer) -> None:
