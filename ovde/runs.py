@@ -50,7 +50,7 @@ class RunResult:
 
     config: Config
     metrics: list[dict[str, float]]
-    """One dict per epoch: the metrics.csv row (``ovde.trainer.METRIC_COLUMNS`` first)."""
+    """One dict per epoch: the metrics.csv row (``ovde.metrics.fixed_columns()`` first)."""
     run_dir: Path | None = None
     wall_s: float = 0.0
     env_steps: int = 0
