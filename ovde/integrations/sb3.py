@@ -100,8 +100,8 @@ def build_explorer_config(explorer: str,
     elif not isinstance(config, cls):
         raise ValueError(f"explorer_config={type(config).__name__}: explorer={explorer!r} "
                          f"takes an {cls.__name__} or a dict of its fields")
-    config.validate()
-    return config
+    config.validate()  # type: ignore[union-attr]  # an instance of cls by now
+    return config  # type: ignore[return-value]
 
 
 class BehaviourPolicyMixin:
