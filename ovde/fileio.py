@@ -26,11 +26,13 @@ def fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: str | Path, data: str | bytes) -> Path:
-    """Replace ``path`` with ``data`` (text is written as UTF-8) via ``path.tmp``, fsync and
-    rename; the temporary file is removed if the write fails. Returns ``path``."""
+def atomic_write(path: str | Path, data: str | bytes, *, unique: bool = False) -> Path:
+    """Replace ``path`` with ``data`` (text is written as UTF-8) via ``NAME.tmp``, fsync and
+    rename; the temporary file is removed if the write fails. ``unique``: the temporary file
+    is ``.NAME.<pid>.tmp`` instead, for a file several processes may replace at once (the
+    last rename wins, none sees another's half-written file). Returns ``path``."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp" if unique else path.name + ".tmp")
     raw = data.encode() if isinstance(data, str) else data
     try:
         with tmp.open("wb") as fh:

@@ -79,6 +79,9 @@ def test_a_failed_atomic_write_keeps_the_old_file(tmp_path, monkeypatch):
     assert path.read_text() == "old" and not (tmp_path / "f.json.tmp").exists()
     atomic_write(path, b"new")
     assert path.read_bytes() == b"new"
+    atomic_write(path, "third", unique=True)  # a per-process temporary name, also removed
+    assert path.read_text() == "third" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "f.json"]
 
 
 def test_flatten():
