@@ -1,7 +1,8 @@
 """Nested settings as dotted keys: ``{"ovd": {"beta": 1}}`` <-> ``{"ovd.beta": 1}``.
 
-The one flattener of config mappings (run configs read by ``ovde.analysis.collect``, a sweep
-spec's settings). Standard library only.
+The one flattener of config mappings (the run configs ``ovde.analysis.collect`` reads; a
+sweep spec's ``set`` mappings are flattened the same way with ``keep_empty=True``). Standard
+library only.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The figure helpers every drawing module shares (``ovde.plots``, ``ovde.analysis.figures``,
-``ovde.analysis.inspect``).
+``ovde.analysis.inspect_draw``).
 
 Matplotlib is used through ``Figure`` and the Agg canvas directly, so drawing never changes
 the user's pyplot backend and works without a display; it is imported on first use.
