@@ -1,8 +1,8 @@
 """Nested settings as dotted keys: ``{"ovd": {"beta": 1}}`` <-> ``{"ovd.beta": 1}``.
 
-The one flattener of config mappings (the run configs ``ovde.analysis.collect`` reads; a
-sweep spec's ``set`` mappings are flattened the same way with ``keep_empty=True``). Standard
-library only.
+The flattener of config mappings: the run configs ``ovde.analysis.collect`` reads
+(``hashable=True``); ``keep_empty=True`` keeps an empty mapping as a value, as a sweep spec's
+settings need. Standard library only.
 """
 
 from __future__ import annotations
