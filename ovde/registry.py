@@ -25,10 +25,11 @@ Kind = Literal["learner", "explorer"]
 
 BUILTIN_MODULES: dict[Kind, tuple[str, ...]] = {
     "learner": ("ovde.learners.sac", "ovde.learners.dsac"),
-    "explorer": ("ovde.explorers.sampling", "ovde.explorers.oac", "ovde.explorers.ovd",
-                 "ovde.explorers.rnd"),
+    "explorer": ("ovde.explorers.sampling", "ovde.explorers.rnd", "ovde.explorers.ovd",
+                 "ovde.explorers.oac"),
 }
-"""The modules whose import registers the built-in components."""
+"""The modules whose import registers the built-in components; their order is the order of
+their declared metrics columns (``ovde.metrics``)."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,9 @@ class ComponentEntry:
     config_cls: type | None = None
     """The frozen dataclass of its settings (with a ``validate()`` method), if it has one."""
     description: str = ""
+    columns: tuple[str, ...] = ()
+    """The metrics.csv columns it records (from ``update`` or its diagnostics), placed after
+    the loop's own in every run's metrics (``ovde.metrics``); ``nan`` in runs without it."""
 
 
 @dataclass(frozen=True)
@@ -76,10 +80,84 @@ class AlgorithmSpec:
     description: str = ""
 
 
+PLUGIN_GROUP = "ovde.plugins"
+"""The entry-point group of extension packages (docs/extending.md, "A plugin package"): each
+entry point names a module whose import registers the package's algorithms, learners,
+explorers and envs, or a function that does so when called."""
+
+_plugins_loaded = False
+
+
+def load_plugins() -> list[str]:
+    """Import (or call) every ``ovde.plugins`` entry point once per process; the names of
+    those loaded. A plugin that fails to load is a warning naming it, not an error: the
+    other algorithms stay usable. Called the first time anything consults the registry
+    (``ALGORITHMS``, a component lookup), so ``import ovde`` stays fast and the CLI, the
+    Trainer and the analysis all see the plugins' names."""
+    global _plugins_loaded
+    if _plugins_loaded:
+        return []
+    _plugins_loaded = True  # first: a plugin that consults the registry does not recurse
+    from importlib.metadata import entry_points
+
+    loaded = []
+    for ep in sorted(entry_points(group=PLUGIN_GROUP), key=lambda e: e.name):
+        try:
+            obj = ep.load()
+            if callable(obj):
+                obj()
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break ovde
+            import warnings
+
+            from ovde.errors import one_line
+
+            warnings.warn(f"ovde plugin {ep.name!r} ({ep.value}) failed to load: "
+                          f"{one_line(exc)}", stacklevel=2)
+            continue
+        loaded.append(ep.name)
+    return loaded
+
+
+class _AlgorithmTable(dict[str, "AlgorithmSpec"]):
+    """``ALGORITHMS``: a dict that loads the plugins (``load_plugins``) before it is read."""
+
+    def __getitem__(self, name: str) -> AlgorithmSpec:
+        load_plugins()
+        return super().__getitem__(name)
+
+    def __contains__(self, name: object) -> bool:
+        load_plugins()
+        return super().__contains__(name)
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().__iter__()
+
+    def __len__(self) -> int:
+        load_plugins()
+        return super().__len__()
+
+    def get(self, name: str, default: Any = None) -> Any:  # type: ignore[override]
+        load_plugins()
+        return super().get(name, default)
+
+    def keys(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().keys()
+
+    def values(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().values()
+
+    def items(self):  # type: ignore[no-untyped-def]
+        load_plugins()
+        return super().items()
+
+
 _COMPONENTS: dict[Kind, dict[str, ComponentEntry]] = {"learner": {}, "explorer": {}}
 _LOADED: set[Kind] = set()
-ALGORITHMS: dict[str, AlgorithmSpec] = {}
-"""Every named algorithm, by name (``ovde.ALGORITHMS``)."""
+ALGORITHMS: dict[str, AlgorithmSpec] = _AlgorithmTable()
+"""Every named algorithm, by name (``ovde.ALGORITHMS``), the plugins' included."""
 
 
 def _load_builtins(kind: Kind) -> None:
@@ -87,15 +165,17 @@ def _load_builtins(kind: Kind) -> None:
         _LOADED.add(kind)
         for module in BUILTIN_MODULES[kind]:
             importlib.import_module(module)
+    load_plugins()
 
 
 def _register(kind: Kind, name: str, factory: Callable[[Any, BuildContext], Any],
-              config_key: str | None, config_cls: type | None, description: str
-              ) -> ComponentEntry:
+              config_key: str | None, config_cls: type | None, description: str,
+              columns: tuple[str, ...] = ()) -> ComponentEntry:
     if not name or not isinstance(name, str):
         raise ValueError(f"a {kind} needs a non-empty name; got {name!r}")
     old = _COMPONENTS[kind].get(name)
-    entry = ComponentEntry(kind, name, factory, config_key, config_cls, description)
+    entry = ComponentEntry(kind, name, factory, config_key, config_cls, description,
+                           tuple(columns))
     if old is not None and old != entry:
         raise ValueError(f"{kind} {name!r} is already registered ({old.factory!r})")
     _COMPONENTS[kind][name] = entry
@@ -104,19 +184,23 @@ def _register(kind: Kind, name: str, factory: Callable[[Any, BuildContext], Any]
 
 def register_learner(name: str, factory: Callable[[Any, BuildContext], Any], *,
                      config_key: str | None = None, config_cls: type | None = None,
-                     description: str = "") -> ComponentEntry:
-    """Register a learner: ``factory(settings, ctx)`` returns an object with ``actor``,
-    ``critic_fn``, ``update(batch)``, ``state_dict()`` and ``load_state_dict()`` (see
-    ``ovde.learners.base.ActorCriticLearner``)."""
-    return _register("learner", name, factory, config_key, config_cls, description)
+                     description: str = "", columns: tuple[str, ...] = ()
+                     ) -> ComponentEntry:
+    """Register a learner: ``factory(settings, ctx)`` returns an object following the
+    ``ovde.learners.protocol.Learner`` protocol (``ovde.learners.base.ActorCriticLearner``
+    is one; nothing needs to subclass it). ``columns``: the metrics its ``update`` returns
+    that should be fixed metrics.csv columns."""
+    return _register("learner", name, factory, config_key, config_cls, description, columns)
 
 
 def register_explorer(name: str, factory: Callable[[Any, BuildContext], Any], *,
                       config_key: str | None = None, config_cls: type | None = None,
-                      description: str = "") -> ComponentEntry:
+                      description: str = "", columns: tuple[str, ...] = ()
+                      ) -> ComponentEntry:
     """Register an explorer: ``factory(settings, ctx)`` returns an object following the
-    ``ovde.explorers.base.Explorer`` protocol."""
-    return _register("explorer", name, factory, config_key, config_cls, description)
+    ``ovde.explorers.base.Explorer`` protocol. ``columns``: the diagnostics it reports that
+    should be fixed metrics.csv columns."""
+    return _register("explorer", name, factory, config_key, config_cls, description, columns)
 
 
 def register_algorithm(name: str, learner: str, explorer: str,
@@ -127,7 +211,7 @@ def register_algorithm(name: str, learner: str, explorer: str,
     The learner and explorer names are checked when a run is built (looking them up here
     would import torch)."""
     spec = AlgorithmSpec(name, learner, explorer, tuple((overrides or {}).items()), description)
-    old = ALGORITHMS.get(name)
+    old = dict.get(ALGORITHMS, name)  # not ALGORITHMS.get: registering loads no plugin
     if old is not None and old != spec:
         raise ValueError(f"algorithm {name!r} is already registered as {old}")
     ALGORITHMS[name] = spec
@@ -159,6 +243,26 @@ def components(kind: Kind) -> dict[str, ComponentEntry]:
     """Every registered ``kind``, by name (imports the built-in modules)."""
     _load_builtins(kind)
     return dict(_COMPONENTS[kind])
+
+
+def component_columns() -> tuple[str, ...]:
+    """Every registered learner's and then explorer's declared ``columns``, repeats dropped:
+    the built-in components in the order of ``BUILTIN_MODULES``, then the others in
+    registration order (imports the built-in modules)."""
+    out: list[str] = []
+    for kind in ("learner", "explorer"):
+        builtin = BUILTIN_MODULES[kind]  # type: ignore[index]
+        entries = list(components(kind).values())  # type: ignore[arg-type]
+
+        def rank(e: ComponentEntry, builtin: tuple[str, ...] = builtin) -> int:
+            module = getattr(e.factory, "__module__", "")
+            return builtin.index(module) if module in builtin else len(builtin)
+
+        for e in sorted(entries, key=rank):  # stable: extensions keep registration order
+            for c in e.columns:
+                if c not in out:
+                    out.append(c)
+    return tuple(out)
 
 
 def get_algorithm(name: str) -> AlgorithmSpec:

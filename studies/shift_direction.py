@@ -28,7 +28,6 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from ovde.analysis.inspect import load_run

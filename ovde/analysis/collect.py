@@ -19,7 +19,6 @@ setting's label even where all runs share them (``ovde/GridChaos-v0 noise=A``).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
@@ -33,11 +32,8 @@ from typing import Any
 import numpy as np
 
 from ovde.config import ConfigError
-
-REQUIRED_COLUMNS: tuple[str, ...] = (
-    "epoch", "env_steps", "wall_s", "eval_return_mean", "reached_goal",
-)
-"""The metrics.csv columns the tables and figures read; other columns are ignored."""
+from ovde.dotted import flatten
+from ovde.metrics import read_metrics
 
 IGNORED_KEYS: frozenset[str] = frozenset({
     "seed", "algo", "device", "torch_threads", "deterministic", "checkpoint_every",
@@ -58,7 +54,7 @@ class Run:
     """The config flattened to dotted keys (``ovd.explore_step``, ``env_kwargs.noise``);
     lists are tuples so that values can be compared and hashed."""
     metrics: dict[str, np.ndarray]
-    """The ``REQUIRED_COLUMNS`` of metrics.csv, each a float array [epochs]."""
+    """The ``ovde.metrics.REQUIRED_COLUMNS`` of metrics.csv, each a float array [epochs]."""
     summary: dict[str, Any] | None
 
     @property
@@ -140,14 +136,22 @@ class Study:
 
 
 def applies(key: str, algo: str) -> bool:
-    """False for an explorer's settings (``ovd.*``, ``oac.*``, ``rnd.*``) on an algorithm
-    whose explorer is another one (``ovd.ovd_gradient`` means nothing to dsac)."""
-    from ovde.registry import ALGORITHMS
+    """False for an explorer's settings (``ovd.*``, ``oac.*``, ``rnd.*``, an extension's
+    ``extensions.<key>.*``: the ``config_key`` of a registered explorer) on an algorithm whose
+    explorer is another one (``ovd.ovd_gradient`` means nothing to dsac). Asks the registry,
+    which imports the explorers (and torch) the first time a key could be one's."""
+    from ovde.config import nested_sections
+    from ovde.registry import ALGORITHMS, components
 
-    prefix = key.split(".", 1)[0]
-    if prefix not in ("ovd", "oac", "rnd") or algo not in ALGORITHMS:
+    parts = key.split(".")
+    section = parts[1] if parts[0] == "extensions" and len(parts) > 2 else parts[0]
+    if algo not in ALGORITHMS or (section not in nested_sections() and parts[0] != "extensions"):
         return True
-    return ALGORITHMS[algo].explorer == prefix
+    explorers = components("explorer")
+    if section not in {e.config_key for e in explorers.values()}:
+        return True
+    own = explorers.get(ALGORITHMS[algo].explorer)
+    return own is not None and own.config_key == section
 
 
 def short_key(key: str) -> str:
@@ -220,20 +224,6 @@ def find_run_dirs(root: str | Path) -> list[Path]:
     return sorted(found)
 
 
-def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"ovd": {"beta": 1}}`` -> ``{"ovd.beta": 1}``; lists become tuples."""
-    out: dict[str, Any] = {}
-    for k, v in data.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flatten(v, key + "."))
-        elif isinstance(v, list):
-            out[key] = tuple(tuple(x) if isinstance(x, list) else x for x in v)
-        else:
-            out[key] = v
-    return out
-
-
 def read_config(path: Path) -> dict[str, Any]:
     """A run's config.yaml, flattened; ConfigError naming the file if it is not a mapping
     with ``algo`` and ``env_id``."""
@@ -245,50 +235,7 @@ def read_config(path: Path) -> dict[str, Any]:
     for key in ("algo", "env_id"):
         if key not in data:
             raise ConfigError(f"{path}: no {key!r} setting")
-    return flatten(data)
-
-
-def read_metrics(path: Path) -> dict[str, np.ndarray]:
-    """The ``REQUIRED_COLUMNS`` of a metrics.csv as float arrays [epochs].
-
-    ConfigError naming the file and line if a required column is missing, a row has the
-    wrong number of fields, a value is not a number, or the epochs are not 1, 2, 3, ...
-    """
-    try:
-        with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise ConfigError(f"{path}: {exc.strerror}") from None
-    except (csv.Error, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: not a CSV file ({exc})") from None
-    if not rows:
-        raise ConfigError(f"{path}: empty (no header row)")
-    header = [h.strip() for h in rows[0]]
-    missing = [c for c in REQUIRED_COLUMNS if c not in header]
-    if missing:
-        raise ConfigError(f"{path}: missing column(s) {', '.join(missing)} (docs/runs.md "
-                          "lists the columns)")
-    idx = {c: header.index(c) for c in REQUIRED_COLUMNS}
-    cols: dict[str, list[float]] = {c: [] for c in REQUIRED_COLUMNS}
-    for lineno, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        if len(row) != len(header):
-            raise ConfigError(f"{path} line {lineno}: {len(row)} fields, the header has "
-                              f"{len(header)}")
-        for c, i in idx.items():
-            try:
-                cols[c].append(float(row[i]))
-            except ValueError:
-                raise ConfigError(f"{path} line {lineno}: {c}={row[i]!r} is not a number"
-                                  ) from None
-    out = {c: np.asarray(v, dtype=np.float64) for c, v in cols.items()}
-    expected = np.arange(1, out["epoch"].shape[0] + 1, dtype=np.float64)
-    if not np.array_equal(out["epoch"], expected):
-        bad = int(np.flatnonzero(out["epoch"] != expected)[0])
-        raise ConfigError(f"{path} line {bad + 2}: epoch={out['epoch'][bad]:g}, expected "
-                          f"{bad + 1} (one row per epoch, 1, 2, 3, ...)")
-    return out
+    return flatten(data, hashable=True)
 
 
 class DamagedSummary(ConfigError):

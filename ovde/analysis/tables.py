@@ -37,9 +37,10 @@ from typing import Any
 import numpy as np
 
 from ovde.analysis.collect import Run, Study, setting_label
+from ovde.analysis.report import markdown_table
 from ovde.config import ConfigError
+from ovde.scoring import METRICS, check_choice, warmup_epochs, window_size
 
-METRICS: tuple[str, ...] = ("last100", "last8pct")
 SPREADS: tuple[str, ...] = ("std", "half-std", "sem")
 DEFAULT_REPS = 2000
 """Bootstrap replications (rliable's own default for probability-of-improvement and
@@ -47,34 +48,9 @@ performance-profile intervals; its 50000 for IQM takes minutes for the pairs her
 CONFIDENCE = 0.95
 
 
-def check_choice(name: str, value: str, choices: Sequence[str]) -> str:
-    if value not in choices:
-        raise ConfigError(f"{name} {value!r}: choose one of {', '.join(choices)}")
-    return value
-
-
 def default_metric(env_id: str) -> str:
     """``last100`` for GridChaos (Tables 5, 6), ``last8pct`` for every other env (Table 3)."""
     return "last100" if "GridChaos" in env_id else "last8pct"
-
-
-def window_size(epochs: int, metric: str, last: int = 100, warmup: int = 0) -> int:
-    """Epochs averaged: ``min(last, epochs)`` (``last100``) or ``ceil(0.08 * (epochs -
-    warmup))``, at least 1, at most ``last`` (``last8pct``: 8% of the training epochs, the
-    paper's epochs; integer arithmetic, so 1250 training epochs give 100)."""
-    check_choice("--metric", metric, METRICS)
-    if epochs <= 0:
-        return 0
-    if metric == "last100":
-        return min(last, epochs)
-    return min(epochs, max(1, min(last, -(-8 * max(0, epochs - warmup) // 100))))
-
-
-def warmup_epochs(learning_starts: int, steps_per_epoch: int) -> int:
-    """Epochs that end before the first update, ``learning_starts // steps_per_epoch``: the
-    warm-up, which rlkit collects before its epoch 0 and ovde counts as epochs
-    (docs/decisions.md)."""
-    return max(0, int(learning_starts) // max(1, int(steps_per_epoch)))
 
 
 def run_warmup_epochs(run: Run) -> int:
@@ -331,23 +307,13 @@ def _result_cells(r: ResultRow, last: int) -> list[str]:
             _num(r.mean), _num(r.spread), str(len(r.seeds)), r.frg]
 
 
-def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]], right_from: int) -> str:
-    def esc(c: str) -> str:
-        return c.replace("|", "\\|")
-
-    lines = ["| " + " | ".join(header) + " |",
-             "|" + "|".join("---" if i < right_from else "---:" for i in range(len(header)))
-             + "|"]
-    lines += ["| " + " | ".join(esc(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
 def results_markdown(rows: Sequence[ResultRow], spread_kind: str = "std",
                      last: int = 100) -> str:
     header = ["setting", "algorithm", "metric", "epochs", "return", SPREAD_HEADER[spread_kind],
               "seeds", "FRG"]
     return (caption(spread_kind, last) + "\n\n"
-            + _markdown(header, [_result_cells(r, last) for r in rows], right_from=3) + "\n")
+            + "\n".join(markdown_table(header, [_result_cells(r, last) for r in rows],
+                                        right_from=3)) + "\n")
 
 
 def _csv(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
@@ -424,8 +390,8 @@ def iqm_markdown(rows: Sequence[IQMRow], reps: int, seed: int) -> str:
     cells = [[setting_label(r.setting), r.algorithm, str(r.seeds), _num(r.iqm), _num(r.low),
               _num(r.high)] for r in rows]
     return (iqm_caption(reps, seed) + "\n\n"
-            + _markdown(["setting", "algorithm", "seeds", "IQM", "95% CI low", "95% CI high"],
-                        cells, right_from=2) + "\n")
+            + "\n".join(markdown_table(["setting", "algorithm", "seeds", "IQM", "95% CI low",
+                                         "95% CI high"], cells, right_from=2)) + "\n")
 
 
 def iqm_csv(rows: Sequence[IQMRow]) -> str:
@@ -446,8 +412,8 @@ def pi_markdown(rows: Sequence[PIRow], reps: int, seed: int) -> str:
     cells = [[setting_label(r.setting), r.x, r.y, f"{r.seeds_x} / {r.seeds_y}", _num(r.p, 3),
               _num(r.low, 3), _num(r.high, 3)] for r in rows]
     return (pi_caption(reps, seed) + "\n\n"
-            + _markdown(["setting", "X", "Y", "seeds", "P(X > Y)", "95% CI low",
-                         "95% CI high"], cells, right_from=3) + "\n")
+            + "\n".join(markdown_table(["setting", "X", "Y", "seeds", "P(X > Y)", "95% CI low",
+                                         "95% CI high"], cells, right_from=3)) + "\n")
 
 
 def pi_csv(rows: Sequence[PIRow]) -> str:

@@ -54,7 +54,6 @@ class RNDExplorer:
     """Owns the target and predictor networks, the predictor's optimiser and running stats."""
 
     name = "rnd"
-    uses_critic = False
 
     def __init__(self, config: RNDConfig, obs_dim: int, generator: torch.Generator,
                  device: torch.device | str = "cpu") -> None:
@@ -119,4 +118,5 @@ class RNDExplorer:
 register_explorer("rnd", lambda settings, ctx: RNDExplorer(settings, ctx.obs_dim, ctx.generator,
                                                           ctx.device),
                   config_key="rnd", config_cls=RNDConfig,
-                  description="random network distillation bonus (DSAC+RND)")
+                  description="random network distillation bonus (DSAC+RND)",
+                  columns=("rnd_loss",))
