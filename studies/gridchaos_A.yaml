@@ -10,6 +10,7 @@ envs:
   - {env_id: ovde/GridChaos-v0, name: GridChaos-A, set: {env_kwargs: {noise: A}}}
 seeds: 0-4
 budget: 40000
-set:  # ovde 0.1's variance floor, as this study ran (docs/explorers.md, "Scale")
+set:  # the reading and ovde 0.1's variance floor, as this study ran (docs/reproduction.md, "Which reading")
+  ovd.ovd_gradient: paper
   ovd.var_floor: absolute
   ovd.var_eps: 1.0e-6

@@ -6,6 +6,7 @@ algos: [dsac, doac, ovde_g, ovde_g_full, ovde_q]
 envs: [ovde/GridChaos-v0]
 seeds: 0-4
 budget: 40000
-set:  # ovde 0.1's variance floor, as this study ran (docs/explorers.md, "Scale")
+set:  # the reading and ovde 0.1's variance floor, as this study ran (docs/reproduction.md, "Which reading")
+  ovd.ovd_gradient: paper
   ovd.var_floor: absolute
   ovd.var_eps: 1.0e-6

@@ -11,6 +11,7 @@ seeds: 0-2
 grid:
   ovd.explore_step: [0.005, 0.0005]
 budget: 40000
-set:  # ovde 0.1's variance floor, as this study ran (docs/explorers.md, "Scale")
+set:  # the reading and ovde 0.1's variance floor, as this study ran (docs/reproduction.md, "Which reading")
+  ovd.ovd_gradient: paper
   ovd.var_floor: absolute
   ovd.var_eps: 1.0e-6

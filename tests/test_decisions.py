@@ -226,3 +226,17 @@ def test_a_checkpoint_from_before_the_scale_free_numerics_resumes_with_its_own()
     assert old.ovd.step == "gradient"
     new = checkpoint_config({"config": json.dumps(Config(algo="ovde_g").to_dict())})
     assert (new.ovd.var_floor, new.ovd.k_form) == ("relative", "eq17")
+
+
+def test_the_earlier_studies_name_the_reading_they_ran():
+    # Studies 1-4 ran Eq. 17 as printed with ovde 0.1's absolute floor; their specs say so, so
+    # that they rerun as they ran under the paper presets' newer reading ("pdf", relative).
+    from pathlib import Path
+
+    import yaml
+
+    studies = Path(__file__).resolve().parent.parent / "studies"
+    for name in ("gridchaos_S", "gridchaos_F", "gridchaos_A", "noisy_idp", "noisy_idp_alpha"):
+        spec = yaml.safe_load((studies / f"{name}.yaml").read_text())
+        assert spec["set"] == {"ovd.ovd_gradient": "paper", "ovd.var_floor": "absolute",
+                               "ovd.var_eps": 1e-6}, name

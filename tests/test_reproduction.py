@@ -10,17 +10,19 @@ import pytest
 from ovde.cli import main
 
 STUDIES = Path(__file__).resolve().parent.parent / "studies"
-COMMITTED = sorted(p.parent.parent for p in STUDIES.glob("*/tables/results.csv"))
+COMMITTED = sorted(p.parent.parent for p in STUDIES.glob("**/tables/results.csv"))
 
 
-@pytest.mark.parametrize("study", COMMITTED, ids=[p.name for p in COMMITTED])
+@pytest.mark.parametrize("study", COMMITTED, ids=[str(p.relative_to(STUDIES)) for p in COMMITTED])
 def test_committed_tables_equal_ovde_table_on_the_committed_runs(study, tmp_path, capsys):
     pytest.importorskip("rliable")
     # The finished runs only (summary.json), as committed; a study still running locally has
-    # unfinished run directories beside them.
+    # unfinished run directories beside them. A study may be a folder of sweeps
+    # (studies/report.sh reports their runs together).
     runs = tmp_path / "study" / "runs"
     runs.mkdir(parents=True)
-    for summary in sorted(study.glob("runs/*/summary.json")):
+    for summary in sorted([*study.glob("runs/*/summary.json"),
+                           *study.glob("*/runs/*/summary.json")]):
         src = summary.parent
         dst = runs / src.name
         dst.mkdir()

@@ -242,6 +242,10 @@ def test_presets_are_data_with_the_paper_values():
     for p in (m, n):   # 1250 training epochs after the warm-up, as paper-gridchaos
         assert (p["total_steps"] - ref["learning_starts"]) // p["steps_per_epoch"] == 1250
     assert (m["total_steps"], n["total_steps"]) == (1_260_000, 135_000)
+    # The reading study's choice (docs/decisions.md): the paper presets' OVD step is "pdf".
+    for name in ("paper-gridchaos", "paper-mujoco", "paper-noisy-mujoco"):
+        cfg = Config.from_dict({**Config().to_dict(), **load_preset(name)})
+        assert (cfg.ovd.ovd_gradient, cfg.ovd.var_floor) == ("pdf", "relative"), name
 
 
 def test_cli_preset_then_flags_then_set():

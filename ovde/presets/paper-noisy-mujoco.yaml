@@ -2,7 +2,7 @@
 # That is 1250 training epochs after the 10,000-step warm-up (Table 3's epochs E are 10,000 + 100 E steps).
 # Pass --env ovde/Noisy<Task>-v0. For Appendix E.6's longer horizons set
 # --set env_kwargs.horizon=H --set steps_per_epoch=H --set train_every=H.
-include: [paper-reference]
+include: [paper-reference, paper-reading]
 env_kwargs:
   horizon: 100
 steps_per_epoch: 100
