@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Tables, figures and diagnostics of a study from its finished runs (summary.json present):
 #   bash studies/report.sh studies/gridchaos_S
+# A study may also be a folder of sweeps (studies/reading/gridchaos_short/*/runs/*): their
+# finished runs are reported together.
 # Copies the finished runs' files to a temporary folder (a study still running also has
 # unfinished run directories), then runs ovde table, ovde plot and studies/summarize.py.
 set -euo pipefail
@@ -9,7 +11,7 @@ py="${PYTHON:-.venv/bin/python}"
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 mkdir -p "$tmp/study/runs"
-for s in "$study"/runs/*/summary.json; do
+for s in "$study"/runs/*/summary.json "$study"/*/runs/*/summary.json; do
   [ -f "$s" ] || continue
   d="$(dirname "$s")"; n="$(basename "$d")"
   mkdir -p "$tmp/study/runs/$n"
