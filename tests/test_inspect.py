@@ -89,7 +89,8 @@ def test_action_values_by_hand():
     critic = SetCritic()
     obs = torch.tensor([[1.0, 0.0, 0.0]], dtype=F64)
     act = torch.tensor([[0.4, -0.2]], dtype=F64)
-    cfg = OVDConfig()  # gaussian, pessimistic, beta 3.2, C 0.5, var_eps 1e-6
+    # gaussian, pessimistic, beta 3.2, C 0.5, the absolute floor var_eps = 1e-6
+    cfg = OVDConfig(var_floor="absolute", var_eps=1e-6)
     v = insp.action_values(critic, obs, act, cfg, OACConfig())
     s_epi = 0.5 + 0.25 * 0.4 + 0.1 * 1.0  # 0.7
     s_ale = 1.5 - 0.5 * -0.2  # 1.6

@@ -1179,14 +1179,23 @@ def test_read_only_study_and_oversized_requests_are_one_line(tmp_path, capsys, m
     study = _finished_study(tmp_path)
     capsys.readouterr()
     before = _snapshot(study)
+    # The default output goes to tables/, figures/ or inspect/<name> in the current folder,
+    # never into the study (issue 23); a default folder that cannot be written is one line
+    # naming it and --out, and an --out into the read-only study is one line naming the file.
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
     for cmd, sub in ((["table"], "tables"), (["plot", "--kind", "curves"], "figures")):
-        _fail_for(monkeypatch, os, "mkdir", str(study / sub), errno.EROFS)
+        _fail_for(monkeypatch, os, "mkdir", f"{sub}/{study.name}", errno.EROFS)
         assert main([*cmd, str(study)]) == 2
-        _one_error_line(capsys.readouterr().err, str(study / sub), "Read-only file system",
-                        "--out DIR")
-    _fail_for(monkeypatch, os, "mkdir", str(study / "s0" / "inspect"), errno.EROFS)
+        _one_error_line(capsys.readouterr().err, f"{sub}/{study.name}",
+                        "Read-only file system", "--out DIR")
+        _fail_for(monkeypatch, os, "mkdir", str(study / sub), errno.EROFS)
+        assert main([*cmd, str(study), "--out", str(study / sub)]) == 2
+        _one_error_line(capsys.readouterr().err, str(study / sub), "Read-only file system")
+    _fail_for(monkeypatch, os, "mkdir", "inspect/s0", errno.EROFS)
     assert main(["inspect", str(study / "s0"), "--figure", "actions"]) == 2
-    _one_error_line(capsys.readouterr().err, str(study / "s0" / "inspect"), "--out DIR")
+    _one_error_line(capsys.readouterr().err, "inspect/s0", "--out DIR")
     monkeypatch.undo()
     assert _snapshot(study) == before
     t0 = time.monotonic()

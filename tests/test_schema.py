@@ -21,8 +21,10 @@ PAPER_COLUMNS = (
     "epoch", "env_steps", "wall_s", "eval_return_mean", "eval_return_std", "train_return",
     "reached_goal", "critic_loss", "actor_loss", "entropy_coef", "entropy", "rnd_loss",
     "sigma_epistemic", "sigma_aleatoric", "phi", "m", "frac_m_negative", "shift_norm",
+    "shift_std", "frac_shift_over_0p1_std",
 )
-"""metrics.csv's fixed columns before they were declared at registration (docs/runs.md)."""
+"""metrics.csv's fixed columns (docs/runs.md): the order before they were declared at
+registration, then the shift in policy stds that OVD and DOAC added since."""
 
 
 def test_the_schema_modules_import_no_torch():

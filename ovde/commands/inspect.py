@@ -84,7 +84,8 @@ def main(args: argparse.Namespace) -> int:
     if not 1 <= args.grid <= GRID_MAX:  # before anything is read or allocated
         raise ConfigError(f"--grid {args.grid}: must be in 1..{GRID_MAX} (cells per axis; "
                           f"{GRID_MAX}**2 states is the most one map evaluates)")
-    out = Path(args.out) if args.out is not None else Path(args.run_dir) / "inspect"
+    out = (Path(args.out) if args.out is not None  # inspect_run's default: never the run dir
+           else Path("inspect", Path(args.run_dir).resolve().name))
     with writes_to(out, args.out is not None):
         paths = inspect_run(Path(args.run_dir), args.figure, args.out,
                             checkpoint=args.checkpoint, state=args.state,
