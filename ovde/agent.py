@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ovde.checkpoint import FORMAT, find_checkpoint
+from ovde.checkpoint import find_run_checkpoint, parse_checkpoint
 from ovde.config import Config, ConfigError
 from ovde.errors import CheckpointError
 
@@ -293,20 +293,7 @@ def _verify(path: Path, manifest: Mapping[str, Any]) -> None:
 def _read_parts(path: Path) -> dict[str, Any]:
     """The checkpoint memory-mapped, without executing code; only the parts a caller takes
     are ever read from disk."""
-    from ovde.checkpoint import _explain
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            state = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
-    except Exception as exc:  # noqa: BLE001 - any failure to parse means a bad file
-        raise CheckpointError(f"{path}: {_explain(exc)}") from None
-    if not isinstance(state, dict) or "format" not in state:
-        raise CheckpointError(f"{path}: not an ovde checkpoint (expected format {FORMAT!r})")
-    if state["format"] != FORMAT:
-        raise CheckpointError(f"{path}: checkpoint format {state['format']!r}; this ovde reads "
-                              f"{FORMAT!r} only")
-    return state
+    return parse_checkpoint(path, path, mmap=True)
 
 
 def load(run_dir: str | Path, checkpoint: int | None = None, seed: int = 0) -> Agent:
@@ -320,11 +307,7 @@ def load(run_dir: str | Path, checkpoint: int | None = None, seed: int = 0) -> A
     from ovde.trainer import build_component, checkpoint_config, make_env
 
     path = Path(run_dir)
-    if not path.is_dir():
-        raise ConfigError(f"{path}: no such run directory")
-    if not (path / "checkpoints").is_dir():
-        raise ConfigError(f"{path}: not a run directory (no checkpoints/ folder)")
-    ck_path, manifest = find_checkpoint(path / "checkpoints", checkpoint)
+    ck_path, manifest = find_run_checkpoint(path, checkpoint)
     _verify(ck_path, manifest)
     state = _read_parts(ck_path)
     try:

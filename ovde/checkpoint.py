@@ -179,10 +179,18 @@ def load_checkpoint(path: Path, manifest: dict[str, Any] | None = None) -> dict[
                                   "manifest's)")
     import io
 
+    return parse_checkpoint(path, io.BytesIO(data))
+
+
+def parse_checkpoint(path: Path, source: Any, *, mmap: bool = False) -> dict[str, Any]:
+    """``torch.load(source, weights_only=True)`` (no code from the file runs; ``mmap``: the
+    tensors stay on disk until read) and the format check; CheckpointError naming ``path``
+    for a file that does not parse or is not an ovde checkpoint of this format."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # e.g. "Detected pickle protocol 4"
-            state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+            kwargs = {"mmap": True} if mmap else {}
+            state = torch.load(source, map_location="cpu", weights_only=True, **kwargs)
     except Exception as exc:  # noqa: BLE001 - any failure to parse means a bad file
         raise CheckpointError(f"{path}: {_explain(exc)}") from None
     if not isinstance(state, dict) or "format" not in state:
@@ -191,6 +199,20 @@ def load_checkpoint(path: Path, manifest: dict[str, Any] | None = None) -> dict[
         raise CheckpointError(f"{path}: checkpoint format {state['format']!r}; this ovde reads "
                               f"{FORMAT!r} only (resume it with the ovde version that wrote it)")
     return state
+
+
+def find_run_checkpoint(run_dir: str | Path, env_steps: int | None = None
+                        ) -> tuple[Path, dict[str, Any]]:
+    """``find_checkpoint`` in a run directory's checkpoints/ folder; ConfigError (one line)
+    for a path that is not a directory or not a run directory."""
+    from ovde.config import ConfigError
+
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise ConfigError(f"{path}: no such run directory")
+    if not (path / "checkpoints").is_dir():
+        raise ConfigError(f"{path}: not a run directory (no checkpoints/ folder)")
+    return find_checkpoint(path / "checkpoints", env_steps)
 
 
 def _explain(exc: Exception) -> str:

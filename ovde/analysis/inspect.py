@@ -34,7 +34,7 @@ from torch import Tensor
 
 from ovde.analysis.inspect_draw import COLUMNS, plot_actions, plot_map, plot_visits
 from ovde.callbacks import StateVisits, VisitWindows, position_spec
-from ovde.checkpoint import find_checkpoint, load_checkpoint
+from ovde.checkpoint import find_checkpoint, find_run_checkpoint, load_checkpoint
 from ovde.config import Config, ConfigError, OACConfig, OVDConfig
 from ovde.oac_math import oac_upper_bound
 from ovde.ovd_math import ovd_terms
@@ -240,11 +240,7 @@ def load_run(run_dir: str | Path, checkpoint: int | None = None) -> LoadedRun:
     from ovde.trainer import build_component, checkpoint_config, make_env
 
     path = Path(run_dir)
-    if not path.is_dir():
-        raise ConfigError(f"{path}: no such run directory")
-    if not (path / "checkpoints").is_dir():
-        raise ConfigError(f"{path}: not a run directory (no checkpoints/ folder)")
-    ck_path, manifest = find_checkpoint(path / "checkpoints", checkpoint)
+    ck_path, manifest = find_run_checkpoint(path, checkpoint)
     state = load_checkpoint(ck_path, manifest)
     config = dataclasses.replace(checkpoint_config(state), device="cpu")
     env = make_env(config)
