@@ -24,6 +24,8 @@ from typing import Any, Protocol, runtime_checkable
 import torch
 from torch import Tensor
 
+from ovde.ovd_math import shift_in_std
+
 CriticFn = Callable[[Tensor, Tensor], Tensor]
 """``(obs [B, O], action [B, A]) -> quantiles [B, E, N]``."""
 
@@ -76,7 +78,7 @@ def shift_diagnostics(shift: Tensor, std: Tensor) -> dict[str, Tensor]:
     shift_std ||shift / std||_2 (policy stds) and frac_shift_over_0p1_std (1.0 where shift_std
     > 0.1: the epoch's mean is the share of behaviour actions shifted by more than a tenth of
     the policy's std). Shared by OVD and DOAC."""
-    in_std = (shift / std).norm(dim=-1)
+    in_std = shift_in_std(shift, std)
     return {"shift_norm": shift.norm(dim=-1), "shift_std": in_std,
             "frac_shift_over_0p1_std": (in_std > 0.1).to(shift.dtype)}
 
