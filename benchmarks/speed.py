@@ -47,10 +47,18 @@ DOCS = ROOT / "docs" / "benchmarks.md"
 BEGIN, END = "<!-- BEGIN GENERATED: benchmarks/speed.py -->", "<!-- END GENERATED -->"
 
 OVDE_ALGOS = ("sac", "dsac", "doac", "ovde_g", "ovde_q")
+OVD_ALGOS = ("ovde_g", "ovde_q")
 COMPILED = ("ovde_g+compile", "ovde_q+compile")
 """ovde_g / ovde_q with ``OVDConfig.compile`` (the per-step explorer math through torch.compile;
 compiled during the untimed warm-up)."""
+UPDATE_COMPILED_SUFFIX = "+compiled"
+"""``<algo>+compiled``: ``Config.update_path = "compiled"`` (the whole update as one compiled
+function, ``ovde.learners.compiled``), and for the OVD explorers ``OVDConfig.compile`` too;
+compiled during the untimed warm-up. Used by benchmarks/peers.py."""
 SB3_ALGOS = ("sb3_sac", "sb3_tqc")
+SBX_ALGOS = ("sbx_sac", "sbx_tqc")
+"""Stable-Baselines-Jax (JAX/XLA) SAC and TQC, the benchmark peers of benchmarks/peers.py
+(installed by the ``peers`` extra only)."""
 ENVS = ("Hopper-v5", "ovde/GridChaos-v0")
 HIDDEN = (256, 256)
 BATCH = 256
@@ -122,8 +130,8 @@ def matmul_gflops(threads: int = THREADS, seconds: float = 1.0) -> float:
 
 # -- workers ----------------------------------------------------------------------------------
 def _base(algo: str) -> str:
-    """The ovde algorithm name of a row ("ovde_g+compile" -> "ovde_g")."""
-    return algo.removesuffix("+compile")
+    """The ovde algorithm name of a row ("ovde_g+compile", "dsac+compiled" -> the algo)."""
+    return algo.removesuffix(UPDATE_COMPILED_SUFFIX).removesuffix("+compile")
 
 
 def _peak_rss_mb() -> float:
@@ -132,17 +140,22 @@ def _peak_rss_mb() -> float:
 
 class _OvdeRunner:
     def __init__(self, algo: str, env_id: str, learning_starts: int,
-                 hidden: tuple[int, ...], batch: int) -> None:
+                 hidden: tuple[int, ...], batch: int, threads: int = THREADS) -> None:
         import ovde  # noqa: F401
         from ovde.config import Config, OVDConfig
         from ovde.trainer import Trainer
 
-        extra = {"ovd": OVDConfig(compile=True)} if algo in COMPILED else {}
+        compiled = algo.endswith(UPDATE_COMPILED_SUFFIX)
+        extra: dict[str, Any] = ({"ovd": OVDConfig(compile=True)}
+                                 if algo in COMPILED or (compiled and _base(algo) in OVD_ALGOS)
+                                 else {})
+        if compiled:
+            extra["update_path"] = "compiled"
         self.config = Config(algo=_base(algo), env_id=env_id, seed=0, total_steps=10**8,
                              steps_per_epoch=learning_starts, learning_starts=learning_starts,
                              buffer_size=BUFFER[env_id], batch_size=batch, lr=LR,
                              hidden_sizes=hidden, n_quantiles=N_QUANTILES, eval_episodes=0,
-                             torch_threads=THREADS, **extra)
+                             torch_threads=threads, **extra)
         self.trainer = Trainer(self.config)
         self.trainer.run_epoch()  # the uniform-random warm-up steps, no updates
 
@@ -166,29 +179,44 @@ class _OvdeRunner:
 
 
 class _SB3Runner:
+    """SB3 SAC / sb3-contrib TQC, or (``sbx_*``) their Stable-Baselines-Jax ports, which take
+    the same arguments: ``learn`` past ``learning_starts`` at construction."""
+
     def __init__(self, algo: str, env_id: str, learning_starts: int, hidden: tuple[int, ...],
-                 batch: int) -> None:
+                 batch: int, threads: int = THREADS) -> None:
+        if algo in SBX_ALGOS:  # XLA's CPU threads, before jax is imported
+            os.environ["XLA_FLAGS"] = (f"--xla_cpu_multi_thread_eigen={str(threads > 1).lower()}"
+                                       f" intra_op_parallelism_threads={threads}")
         import gymnasium as gym
         import torch
 
         import ovde  # noqa: F401  (registers ovde/GridChaos-v0)
 
-        torch.set_num_threads(THREADS)
+        torch.set_num_threads(threads)
         env = gym.make(env_id)
         kw: dict[str, Any] = dict(learning_rate=LR, buffer_size=BUFFER[env_id], batch_size=batch,
                                   learning_starts=learning_starts, train_freq=1, gradient_steps=1,
-                                  policy_kwargs={"net_arch": list(hidden)}, device="cpu", seed=0,
-                                  verbose=0)
+                                  policy_kwargs={"net_arch": list(hidden)}, seed=0, verbose=0)
+        quantiles = {"n_quantiles": N_QUANTILES, "n_critics": 2}
         if algo == "sb3_sac":
             from stable_baselines3 import SAC
 
-            self.model = SAC("MlpPolicy", env, **kw)
-        else:
+            self.model = SAC("MlpPolicy", env, device="cpu", **kw)
+        elif algo == "sb3_tqc":
             from sb3_contrib import TQC
 
-            kw["policy_kwargs"] = {**kw["policy_kwargs"], "n_quantiles": N_QUANTILES,
-                                   "n_critics": 2}
-            self.model = TQC("MlpPolicy", env, top_quantiles_to_drop_per_net=0, **kw)
+            kw["policy_kwargs"] = {**kw["policy_kwargs"], **quantiles}
+            self.model = TQC("MlpPolicy", env, top_quantiles_to_drop_per_net=0, device="cpu",
+                             **kw)
+        elif algo == "sbx_sac":
+            from sbx import SAC as SBXSAC
+
+            self.model = SBXSAC("MlpPolicy", env, **kw)
+        else:
+            from sbx import TQC as SBXTQC
+
+            kw["policy_kwargs"] = {**kw["policy_kwargs"], **quantiles}
+            self.model = SBXTQC("MlpPolicy", env, top_quantiles_to_drop_per_net=0, **kw)
         self.model.learn(learning_starts, log_interval=10**9)
 
     def run(self, steps: int) -> float:
@@ -209,12 +237,12 @@ class _SB3Runner:
 
 
 def _worker(conn: Any, algo: str, env_id: str, learning_starts: int,
-            hidden: tuple[int, ...], batch: int) -> None:
+            hidden: tuple[int, ...], batch: int, threads: int = THREADS) -> None:
     try:
-        if algo in SB3_ALGOS:
-            runner: Any = _SB3Runner(algo, env_id, learning_starts, hidden, batch)
+        if algo in SB3_ALGOS or algo in SBX_ALGOS:
+            runner: Any = _SB3Runner(algo, env_id, learning_starts, hidden, batch, threads)
         else:
-            runner = _OvdeRunner(algo, env_id, learning_starts, hidden, batch)
+            runner = _OvdeRunner(algo, env_id, learning_starts, hidden, batch, threads)
         conn.send(("ready", None))
         while True:
             cmd, arg = conn.recv()
@@ -235,11 +263,12 @@ def _worker(conn: Any, algo: str, env_id: str, learning_starts: int,
 
 class Worker:
     def __init__(self, ctx: Any, algo: str, env_id: str, learning_starts: int,
-                 hidden: tuple[int, ...] = HIDDEN, batch: int = BATCH) -> None:
+                 hidden: tuple[int, ...] = HIDDEN, batch: int = BATCH,
+                 threads: int = THREADS) -> None:
         self.algo, self.env_id = algo, env_id
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(target=_worker, args=(child, algo, env_id, learning_starts,
-                                                      hidden, batch), daemon=True)
+                                                      hidden, batch, threads), daemon=True)
         self.proc.start()
         self.error: str | None = None
 
@@ -285,17 +314,19 @@ def mujoco_available() -> bool:
 # -- the benchmark ----------------------------------------------------------------------------
 def run_env(env_id: str, algos: list[str], steps: int, repeats: int, warmup_steps: int,
             learning_starts: int, log: Any, hidden: tuple[int, ...] = HIDDEN,
-            batch: int = BATCH) -> dict[str, Any]:
+            batch: int = BATCH, threads: int = THREADS) -> dict[str, Any]:
     ctx = mp.get_context("spawn")
     workers: dict[str, Worker] = {}
     try:
         for algo in algos:
             log(f"  starting {algo} on {env_id}")
-            workers[algo] = Worker(ctx, algo, env_id, learning_starts, hidden, batch)
+            workers[algo] = Worker(ctx, algo, env_id, learning_starts, hidden, batch, threads)
         for w in workers.values():  # started in parallel; wait for each to be built
             w.wait_ready()
-        for w in workers.values():  # untimed updates: allocator, caches, Adam state
+        for algo, w in workers.items():  # untimed updates: allocator, caches, Adam state, JIT
+            t0 = time.perf_counter()
             w.call("run", warmup_steps)
+            log(f"  warm-up of {algo}: {warmup_steps} steps in {time.perf_counter() - t0:.1f} s")
         times: dict[str, list[float]] = {a: [] for a in algos}
         for r in range(repeats):
             order = algos if r % 2 == 0 else algos[::-1]  # A B C, C B A, ...

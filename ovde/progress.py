@@ -59,11 +59,13 @@ class Progress:
             self.bar = tqdm(total=total, initial=initial, unit="step", dynamic_ncols=sized,
                             ncols=None if sized else 80, file=self.stream, smoothing=0.1)
 
-    def update(self, env_steps: int, epoch: int, eval_return: float) -> None:
-        """Report the state after an epoch."""
+    def update(self, env_steps: int, epoch: int, eval_return: float,
+               compile_s: float | None = None) -> None:
+        """Report the state after an epoch (``compile_s``: what compiling the update took)."""
         if self.bar is not None:
             self.bar.update(env_steps - self.bar.n)
-            self.bar.set_postfix(epoch=epoch, eval=f"{eval_return:.2f}", refresh=False)
+            extra = {} if compile_s is None else {"compile": _fmt_s(compile_s)}
+            self.bar.set_postfix(epoch=epoch, eval=f"{eval_return:.2f}", refresh=False, **extra)
             return
         if self.mode != "log":
             return
@@ -76,7 +78,9 @@ class Progress:
         eta = (self.total - env_steps) / rate if rate and rate > 0 else math.nan
         print(f"[ovde] step {env_steps}/{self.total} ({100 * env_steps / self.total:.0f}%) | "
               f"epoch {epoch} | {rate:.0f} steps/s | eval return {eval_return:.2f} | "
-              f"ETA {_fmt_s(eta)}", file=self.stream, flush=True)
+              f"ETA {_fmt_s(eta)}"
+              + ("" if compile_s is None else f" | compiled in {_fmt_s(compile_s)}"),
+              file=self.stream, flush=True)
 
     def message(self, text: str) -> None:
         """Print a line without breaking the bar (suppressed in "none" mode)."""

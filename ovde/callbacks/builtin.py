@@ -94,7 +94,8 @@ class ProgressReport(Callback):
 
     def on_epoch_end(self, trainer: Trainer, row: dict[str, float]) -> None:
         if self.bar is not None:
-            self.bar.update(trainer.env_steps, trainer.epoch, row["eval_return_mean"])
+            self.bar.update(trainer.env_steps, trainer.epoch, row["eval_return_mean"],
+                            getattr(trainer.learner, "compile_s", None))
 
     def close(self) -> None:
         if self.bar is not None:

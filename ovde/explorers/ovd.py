@@ -111,8 +111,9 @@ def behaviour_mean(obs: Tensor, pre_tanh_mean: Tensor, std: Tensor, critic: Crit
                               pessimistic=config.pessimistic, phi_min=config.phi_min,
                               var_eps=config.var_eps, var_floor=config.var_floor)
             g = grad_wrt(ovd_surrogate(terms, "full").sum(), u)
-            diag = (terms.sigma_epistemic.detach(), terms.sigma_aleatoric.detach(),
-                    terms.phi.detach().mean(dim=-1), terms.m.detach().mean(dim=-1))
+            diag: tuple[Tensor, ...] = (
+                terms.sigma_epistemic.detach(), terms.sigma_aleatoric.detach(),
+                terms.phi.detach().mean(dim=-1), terms.m.detach().mean(dim=-1))
         elif fused:
             # The whole step, critic forward and input VJP included, as one compiled call.
             n_members, params = critic.ensemble_mlp(obs_in, mu_t)  # type: ignore[attr-defined]

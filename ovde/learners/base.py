@@ -220,7 +220,9 @@ class ActorCriticLearner:
         self.fixed_entropy_coef = None if self.auto_entropy else float(config.entropy_coef)
         self.target_entropy = (-float(act_dim) if config.target_entropy == "auto"
                                else float(config.target_entropy))
-        self.taus = (losses.quantile_midpoints(self.n_quantiles, self.device)
+        # In the networks' dtype (the default dtype they were built in; float32 normally).
+        self.taus = (losses.quantile_midpoints(self.n_quantiles, self.device,
+                                               dtype=torch.get_default_dtype())
                      if self.n_quantiles >= 2 else None)
 
         #: The online critics as an explorer's ``CriticFn`` (``nets.ExplorerCritic``): no
@@ -232,12 +234,35 @@ class ActorCriticLearner:
             self._online += [*self.actor.parameters()]
             self._target += [*self.target_actor.parameters()]
 
+        #: ``config.update_path == "compiled"``: ``update`` runs ``ovde.learners.compiled``.
+        self._compiled: Any = None
+        if getattr(config, "update_path", "eager") == "compiled":
+            from ovde.config import ConfigError
+            from ovde.learners.compiled import CompiledUpdate
+
+            try:
+                self._compiled = CompiledUpdate(self)
+            except RuntimeError as exc:
+                raise ConfigError(str(exc)) from None
+
     # subclasses ------------------------------------------------------------------------
     def quantiles_per_critic(self, config: Config) -> int:
         raise NotImplementedError
 
     def critic_loss(self, quantiles: Tensor, target: Tensor) -> Tensor:
         raise NotImplementedError
+
+    def differentiable_critic_loss(self, quantiles: Tensor, target: Tensor) -> Tensor:
+        """``critic_loss`` in plain differentiable operators, for the compiled update
+        (``torch.func`` cannot trace a hand-written ``autograd.Function``); by default
+        ``critic_loss`` itself."""
+        return self.critic_loss(quantiles, target)
+
+    @property
+    def compile_s(self) -> float | None:
+        """Seconds the compiled update's first call took (compiling), None on the eager path
+        or before the first update."""
+        return None if self._compiled is None else self._compiled.compile_s
 
     # acting ----------------------------------------------------------------------------
     @property
@@ -255,6 +280,8 @@ class ActorCriticLearner:
         steps alpha on that sample's log pi, and uses the new alpha in the target and the actor
         loss (the reference code's order; the actor loss still sees the updated critics).
         """
+        if self._compiled is not None:
+            return self._compiled(batch)  # type: ignore[no-any-return]
         g = self.generator
         metrics: dict[str, Tensor] = {}
         sample = None

@@ -36,6 +36,12 @@ class DSAC(ActorCriticLearner):
         # tests/test_fast_path.py).
         return losses.fused_quantile_huber_loss(quantiles, target, self.taus, self.config.kappa)
 
+    def differentiable_critic_loss(self, quantiles: Tensor, target: Tensor) -> Tensor:
+        """The reference quantile Huber loss (Eq. 2) for the compiled update (inductor fuses
+        its elementwise passes itself)."""
+        assert self.taus is not None
+        return losses.quantile_huber_loss(quantiles, target, self.taus, self.config.kappa)
+
 
 register_learner("dsac",
                  lambda config, ctx: DSAC(config, ctx.obs_dim, ctx.act_dim, ctx.generator),
