@@ -10,6 +10,14 @@ metrics column but wall_s, plus the sum of the actor's weights. ``--compare`` pr
 "identical" or the largest relative difference and the column it is in; exit 1 if any differ.
 A column only the second file has (a newly recorded metric) is listed, not counted as a
 difference; one only the first has is a difference.
+
+``--set KEY=VALUE`` (repeatable) runs every configuration with that setting, e.g. the
+compiled update against the eager one on the same code (docs/benchmarks.md):
+
+    .venv/bin/python benchmarks/fingerprint.py --algos dsac sac ovde_g --out /tmp/eager.json
+    .venv/bin/python benchmarks/fingerprint.py --algos dsac sac ovde_g --out /tmp/compiled.json \
+        --set update_path=compiled
+    .venv/bin/python benchmarks/fingerprint.py --compare /tmp/eager.json /tmp/compiled.json
 """
 
 from __future__ import annotations
@@ -24,7 +32,8 @@ from pathlib import Path
 ENVS = ("ovde/GridChaos-v0", "Hopper-v5")
 
 
-def fingerprint() -> dict[str, dict[str, float]]:
+def fingerprint(algos: list[str] | None = None,
+                settings: list[str] | None = None) -> dict[str, dict[str, float]]:
     import torch
 
     from ovde import Config
@@ -32,11 +41,13 @@ def fingerprint() -> dict[str, dict[str, float]]:
     from ovde.trainer import Trainer
 
     out: dict[str, dict[str, float]] = {}
-    for algo in sorted(ALGORITHMS):
+    for algo in sorted(algos or ALGORITHMS):
         for env in ENVS:
             cfg = Config(algo=algo, env_id=env, total_steps=1400, steps_per_epoch=700,
                          learning_starts=500, eval_episodes=1, buffer_size=2000,
                          hidden_sizes=(64, 64), batch_size=64)
+            if settings:
+                cfg = cfg.with_overrides(list(settings)).validate()
             tr = Trainer(cfg)
             row: dict[str, float] = {}
             for epoch in range(2):
@@ -80,12 +91,25 @@ def main(argv: list[str] | None = None) -> int:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--out", type=Path)
     g.add_argument("--compare", type=Path, nargs=2, metavar=("A", "B"))
+    p.add_argument("--algos", nargs="+", help="these algorithms only (default: every one)")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                   help="a setting for every run (repeatable), e.g. update_path=compiled")
     args = p.parse_args(argv)
     if args.compare:
         a, b = (json.loads(f.read_text()) for f in args.compare)
         return 0 if compare(a, b) else 1
     warnings.filterwarnings("ignore")
-    args.out.write_text(json.dumps(fingerprint(), indent=1) + "\n")
+    from ovde import ConfigError
+    from ovde.registry import ALGORITHMS
+
+    bad = [a for a in args.algos or () if a not in ALGORITHMS]
+    if bad:
+        p.error(f"--algos {' '.join(bad)}: unknown; choose from {', '.join(sorted(ALGORITHMS))}")
+    try:
+        result = fingerprint(args.algos, args.settings)
+    except ConfigError as exc:
+        p.error(f"--set: {exc}")
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0
 
