@@ -1,6 +1,7 @@
 """The paper's figures from run files: learning curves (Figs. 4a-b, 8, 9, 11), final return
-against a grid parameter (Figs. 4c, 10), wall time relative to SAC (Fig. 6) and state-visit
-heatmaps of several runs over one window of env steps (Fig. 7a-c).
+against a grid parameter (Figs. 4c, 10), wall time relative to SAC (Fig. 6), state-visit
+heatmaps of several runs over one window of env steps (Fig. 7a-c), and the Kaplan-Meier
+curves of the first success (``frg``; ``ovde.analysis.survival``).
 
 Pure functions of a ``Study`` (``ovde.analysis.collect``) that write a PNG and a PDF each.
 Matplotlib is used through ``Figure`` and the Agg canvas directly (as ``ovde.plots``), never
@@ -23,7 +24,7 @@ from ovde.analysis.tables import SPREADS, check_choice, default_metric, final_re
 from ovde.config import ConfigError
 from ovde.drawing import panel_figure, save_figure
 
-KINDS: tuple[str, ...] = ("curves", "sensitivity", "runtime", "visits")
+KINDS: tuple[str, ...] = ("curves", "sensitivity", "runtime", "visits", "frg")
 
 
 def moving_average(values: np.ndarray, k: int) -> np.ndarray:
@@ -369,6 +370,50 @@ def plot_visit_heatmaps(study: Study, out_base: Path, start: int | None = None,
                        f"State visits, env steps {a + 1}-{b} (Fig. 7a-c)", env)
 
 
+def plot_frg(study: Study, out_base: Path) -> list[Path]:
+    """Kaplan-Meier curves of the first success: one panel per setting whose env reports the
+    goal and kind of success (evaluation, training), one step line per algorithm (the share
+    of its runs not yet successful after each epoch), ``+`` where a run was censored, a
+    dotted line at the end of the warm-up; PNG and PDF. ConfigError if no env reports the
+    goal."""
+    from ovde.analysis import survival
+
+    rows = survival.survival(study)
+    if not rows:
+        raise ConfigError("--kind frg: no run's env reports reached_goal (GridChaos does); "
+                          "nothing to draw")
+    panels: dict[tuple[Any, str], list[survival.SurvivalRow]] = {}
+    for r in rows:
+        panels.setdefault((r.setting, r.kind), []).append(r)
+    fig, axes = panel_figure(len(panels))
+    for ax, ((setting, kind), group) in zip(axes, panels.items(), strict=True):
+        end = max(r.km.followup for r in group)
+        for i, r in enumerate(group):
+            colour = f"C{i % 10}"
+            km = r.km
+            xs = np.concatenate([[0.0], km.times, [float(end)]])
+            ys = np.concatenate([[1.0], km.survival, [km.survival[-1]]])
+            ax.step(xs, ys, where="post", color=colour, lw=1.5,
+                    label=f"{r.algorithm} ({r.succeeded}/{r.times.size} succeeded, "
+                          f"median {survival.median_text(km)})")
+            if km.censored_times.size:
+                ax.plot(km.censored_times, km.at(km.censored_times), "+", color=colour,
+                        ms=10, mew=1.5)
+        warm = {r.warmup for r in group}
+        if len(warm) == 1 and (w := warm.pop()):
+            ax.axvline(w, color="grey", ls=":", lw=1.0, label=f"end of warm-up ({w} epochs)")
+        _title(ax, f"{setting_label(setting)}\nfirst {kind} success")
+        ax.set_xlim(0, end * 1.02)
+        ax.set_ylim(-0.03, 1.05)
+        ax.set_xlabel("epoch (from the run's start, warm-up included)")
+        ax.set_ylabel("share of seeds not yet successful")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower left", fontsize=7)
+    fig.suptitle("First success: Kaplan-Meier estimate (scipy.stats.ecdf)\n+ : a run "
+                 "censored there (never succeeded in its epochs)", fontsize=10)
+    return save_figure(fig, out_base, tight_layout=True)
+
+
 def plot(study: Study, kind: str, out_dir: Path, smooth: int = 10, key: str | None = None,
          metric: str | None = None, last: int = 100, spread_kind: str = "half-std",
          start: int | None = None, stop: int | None = None) -> list[Path]:
@@ -384,11 +429,13 @@ def plot(study: Study, kind: str, out_dir: Path, smooth: int = 10, key: str | No
         return plot_curves(study, base, smooth, spread_kind, key)
     if kind == "sensitivity":
         return plot_sensitivity(study, base, key, metric, last, spread_kind)
+    if kind == "frg":
+        return plot_frg(study, base)
     return plot_runtime(study, base, spread_kind)
 
 
 __all__: Sequence[str] = [
     "KINDS", "Curve", "Runtime", "SensitivityLine", "curves", "moving_average", "plot",
-    "plot_curves", "plot_runtime", "plot_sensitivity", "plot_visit_heatmaps", "runtimes",
-    "sensitivity", "sensitivity_key", "visit_panels",
+    "plot_curves", "plot_frg", "plot_runtime", "plot_sensitivity", "plot_visit_heatmaps",
+    "runtimes", "sensitivity", "sensitivity_key", "visit_panels",
 ]

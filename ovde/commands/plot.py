@@ -1,4 +1,4 @@
-"""``ovde plot SWEEP --kind curves|sensitivity|runtime|visits``: the paper's figures from the
+"""``ovde plot SWEEP --kind curves|sensitivity|runtime|visits|frg``: the paper's figures from the
 runs below a sweep directory (docs/experiments.md, docs/inspect.md).
 
 Nothing heavy is imported at module level: numpy and matplotlib are imported in ``main``.
@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-KINDS = ("curves", "sensitivity", "runtime", "visits")
+KINDS = ("curves", "sensitivity", "runtime", "visits", "frg")
 
 _EPILOG = """\
 examples:
@@ -18,6 +18,7 @@ examples:
   ovde plot runs/fig4c --kind sensitivity                # Figs. 4c, 10 (the key that varies)
   ovde plot runs/fig6 --kind runtime --out figures/      # Fig. 6
   ovde plot runs/fig7 --kind visits --from 100000 --to 135000   # Fig. 7a-c
+  ovde plot runs/table5 --kind frg                       # Kaplan-Meier curves of first success
 
 writes <kind>.png and <kind>.pdf into --out (visits: also visits.csv). docs/experiments.md
 explains each figure, docs/inspect.md the visit heatmaps.
@@ -36,7 +37,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "a shaded spread; sensitivity: final return against a grid parameter "
                         "with error bars; runtime: wall time per env step relative to SAC; "
                         "visits: the runs' state-visit heatmaps side by side over one window "
-                        "of env steps (Fig. 7a-c)")
+                        "of env steps (Fig. 7a-c); frg: Kaplan-Meier curves of the first "
+                        "epoch at which a run reached the goal (GridChaos), censoring marked +")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="where the files go (default: figures/<SWEEP's name> in the current "
                         "directory; the sweep directory is left as it is)")

@@ -1,5 +1,6 @@
 """``ovde table SWEEP``: the paper's results table, IQM and probability of improvement of
-the runs below a sweep directory (docs/experiments.md).
+the runs below a sweep directory, and where the env reports the goal (GridChaos) first
+success as a time-to-event (Kaplan-Meier, log-rank) (docs/experiments.md).
 
 Nothing heavy is imported at module level: numpy, rliable and pandas are imported in
 ``main``, so that ``ovde --help`` stays fast.
@@ -19,8 +20,10 @@ examples:
   ovde table runs/table3 --metric last8pct --spread half-std --out results/ --format md,tex
 
 files written to --out: results.md, results.csv, results.tex (the --format ones), iqm.md,
-iqm.csv, pi.md, pi.csv. A run directory is any folder holding config.yaml and metrics.csv,
-at any depth below SWEEP. docs/experiments.md explains every column.
+iqm.csv, pi.md, pi.csv; where an env reports the goal (GridChaos) also survival.md,
+survival.csv, logrank.md, logrank.csv (first success as a time-to-event). A run directory
+is any folder holding config.yaml and metrics.csv, at any depth below SWEEP.
+docs/experiments.md explains every column.
 """
 
 
@@ -30,7 +33,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Per setting and algorithm: the average evaluation return over the last "
                     "epochs with its spread across seeds, the seeds, the FRG epoch; IQM with "
                     "95% stratified-bootstrap intervals and the probability of improvement "
-                    "between algorithms (rliable).",
+                    "between algorithms (rliable); where the env reports the goal, the "
+                    "Kaplan-Meier median first-success epoch, the share of seeds that "
+                    "succeeded and log-rank tests between algorithms (scipy).",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("sweep", metavar="SWEEP",
                    help="a directory with run directories below it (at any depth)")
@@ -86,6 +91,20 @@ def main(args: argparse.Namespace) -> int:
                      "pi.csv": tables.pi_csv(pi)})
     except ImportError as exc:  # the results table needs only numpy; IQM and PI rliable
         missing = f"IQM and PI left out: they need rliable ({exc}); pip install 'ovde[analysis]'"
+    no_scipy = ""
+    try:
+        from ovde.analysis import survival
+
+        surv = survival.survival(study)
+        if surv:  # only where an env reports the goal (GridChaos)
+            pairs = survival.logrank_pairs(surv)
+            text.update({"survival.md": survival.survival_markdown(surv),
+                         "survival.csv": survival.survival_csv(surv),
+                         "logrank.md": survival.logrank_markdown(pairs),
+                         "logrank.csv": survival.logrank_csv(pairs)})
+    except ImportError as exc:  # scipy >= 1.11: stats.ecdf, stats.logrank
+        no_scipy = (f"survival tables left out: they need scipy >= 1.11 ({exc}); pip install "
+                    "'ovde[analysis]'")
     out = (Path(args.out) if args.out is not None  # never into the sweep's own directory
            else Path("tables", Path(args.sweep).resolve().name))
     if out.exists() and not out.is_dir():
@@ -102,6 +121,13 @@ def main(args: argparse.Namespace) -> int:
         print(text["pi.md"], end="")
     else:
         print(f"ovde: note: {missing}", file=sys.stderr)
+    if "survival.md" in text:
+        if "pi.md" in text:
+            print()
+        print(text["survival.md"])
+        print(text["logrank.md"], end="")
+    if no_scipy:
+        print(f"ovde: note: {no_scipy}", file=sys.stderr)
     for note in study.notes:
         print(f"ovde: note: {note}", file=sys.stderr)
     for path in study.skipped:
