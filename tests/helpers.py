@@ -1,7 +1,14 @@
-"""Assertions shared by the test modules (imported as ``helpers``: pytest puts tests/ on the
-path)."""
+"""Assertions and fake run directories shared by the test modules (imported as ``helpers``:
+pytest puts tests/ on the path)."""
 
 from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+GC = "ovde/GridChaos-v0"
 
 
 def one_error_line(err: str, *needles: str) -> str:
@@ -12,3 +19,37 @@ def one_error_line(err: str, *needles: str) -> str:
     for n in needles:
         assert n in err, (n, err)
     return err
+
+
+HEADER = ["epoch", "env_steps", "wall_s", "eval_return_mean", "eval_return_std",
+          "train_return", "reached_goal", "critic_loss", "a_future_column"]
+
+
+def write_run(path: Path, returns, *, algo="dsac", seed=0, env_id=GC, env_kwargs=None,
+              reached=None, wall_per_epoch=1.0, steps_per_epoch=100, summary=None,
+              **overrides) -> Path:
+    """A run directory as ``ovde train`` writes it: config.yaml (the algorithm's defining OVD
+    settings applied) and metrics.csv with ``returns`` as eval_return_mean per epoch
+    (``reached``: reached_goal per epoch, default 0 on GridChaos, else nan); summary.json
+    if ``summary`` is given."""
+    import yaml
+
+    from ovde import ALGORITHMS, Config
+
+    cfg = Config(algo=algo, env_id=env_id, env_kwargs=dict(env_kwargs or {}), seed=seed,
+                 steps_per_epoch=steps_per_epoch)
+    defining = dict(ALGORITHMS[algo].overrides)
+    cfg = cfg.with_overrides({**defining, **overrides})
+    path.mkdir(parents=True)
+    (path / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    if reached is None:
+        reached = [0.0 if "GridChaos" in env_id else math.nan] * len(returns)
+    with (path / "metrics.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(HEADER)
+        for e, (r, g) in enumerate(zip(returns, reached, strict=True), start=1):
+            w.writerow([e, e * steps_per_epoch, e * wall_per_epoch, repr(float(r)), 0.5,
+                        "nan", repr(float(g)), 0.1, 7])
+    if summary is not None:
+        (path / "summary.json").write_text(json.dumps(summary))
+    return path

@@ -13,40 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from helpers import one_error_line
+from helpers import one_error_line, write_run
 
-from ovde import ALGORITHMS, Config
 from ovde.analysis import collect, figures, tables
 from ovde.cli import main
 
 GC = "ovde/GridChaos-v0"
-HEADER = ["epoch", "env_steps", "wall_s", "eval_return_mean", "eval_return_std",
-          "train_return", "reached_goal", "critic_loss", "a_future_column"]
-
-
-def write_run(path: Path, returns, *, algo="dsac", seed=0, env_id=GC, env_kwargs=None,
-              reached=None, wall_per_epoch=1.0, steps_per_epoch=100, summary=None,
-              **overrides) -> Path:
-    """A run directory as ``ovde train`` writes it: config.yaml (the algorithm's defining OVD
-    settings applied) and metrics.csv with ``returns`` as eval_return_mean per epoch."""
-    cfg = Config(algo=algo, env_id=env_id, env_kwargs=dict(env_kwargs or {}), seed=seed,
-                 steps_per_epoch=steps_per_epoch)
-    defining = dict(ALGORITHMS[algo].overrides)
-    cfg = cfg.with_overrides({**defining, **overrides})
-    path.mkdir(parents=True)
-    (path / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    if reached is None:
-        reached = [0.0 if "GridChaos" in env_id else math.nan] * len(returns)
-    with (path / "metrics.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(HEADER)
-        for e, (r, g) in enumerate(zip(returns, reached, strict=True), start=1):
-            w.writerow([e, e * steps_per_epoch, e * wall_per_epoch, repr(float(r)), 0.5,
-                        "nan", repr(float(g)), 0.1, 7])
-    if summary is not None:
-        (path / "summary.json").write_text(__import__("json").dumps(summary))
-    return path
 
 
 def ramp(epochs: int, offset: float) -> list[float]:
@@ -266,8 +238,9 @@ def test_table_command_writes_three_formats(sweep, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["table", str(sweep), "--out", str(out), "--reps", "50"]) == 0
     cap = capsys.readouterr()
-    assert sorted(p.name for p in out.iterdir()) == [
-        "iqm.csv", "iqm.md", "pi.csv", "pi.md", "results.csv", "results.md", "results.tex"]
+    assert sorted(p.name for p in out.iterdir()) == [  # survival, logrank: GridChaos reports
+        "iqm.csv", "iqm.md", "logrank.csv", "logrank.md", "pi.csv", "pi.md",  # the goal
+        "results.csv", "results.md", "results.tex", "survival.csv", "survival.md"]
     md = (out / "results.md").read_text()
     assert cap.out.startswith(md)
     assert "sample standard deviation across seeds (ddof=1)" in md
@@ -314,8 +287,9 @@ def test_table_format_subset_and_default_out(sweep, capsys, monkeypatch, tmp_pat
                  "--spread", "half-std"]) == 0
     out = tmp_path / "tables" / "sweep"   # the default: never into the sweep directory
     assert not (sweep / "tables").exists()
-    assert sorted(p.name for p in out.iterdir()) == ["iqm.csv", "iqm.md", "pi.csv", "pi.md",
-                                                    "results.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "iqm.csv", "iqm.md", "logrank.csv", "logrank.md", "pi.csv", "pi.md", "results.csv",
+        "survival.csv", "survival.md"]
     assert "half the sample standard deviation" in capsys.readouterr().out
     rows = list(csv.DictReader(io.StringIO((out / "results.csv").read_text())))
     assert [r["algorithm"] for r in rows] == ["dsac", "ovde_g", "dsac"]
