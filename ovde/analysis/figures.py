@@ -373,8 +373,9 @@ def plot_visit_heatmaps(study: Study, out_base: Path, start: int | None = None,
 def plot_frg(study: Study, out_base: Path) -> list[Path]:
     """Kaplan-Meier curves of the first success: one panel per setting whose env reports the
     goal and kind of success (evaluation, training), one step line per algorithm (the share
-    of its runs not yet successful after each epoch), ``+`` where a run was censored, a
-    dotted line at the end of the warm-up; PNG and PDF. ConfigError if no env reports the
+    of its runs not yet successful after each epoch; the first drawn thickest, so that
+    overlapping curves stay visible), ``+`` where a run was censored, a dotted line at the end
+    of the warm-up; PNG and PDF. ConfigError if no env reports the
     goal."""
     from ovde.analysis import survival
 
@@ -393,7 +394,8 @@ def plot_frg(study: Study, out_base: Path) -> list[Path]:
             km = r.km
             xs = np.concatenate([[0.0], km.times, [float(end)]])
             ys = np.concatenate([[1.0], km.survival, [km.survival[-1]]])
-            ax.step(xs, ys, where="post", color=colour, lw=1.5,
+            # earlier lines thicker, so that curves lying on each other (all at 1) all show
+            ax.step(xs, ys, where="post", color=colour, lw=1.2 + 1.0 * (len(group) - 1 - i),
                     label=f"{r.algorithm} ({r.succeeded}/{r.times.size} succeeded, "
                           f"median {survival.median_text(km)})")
             if km.censored_times.size:
