@@ -4,7 +4,8 @@
 # A study may also be a folder of sweeps (studies/reading/gridchaos_short/*/runs/*): their
 # finished runs are reported together.
 # Copies the finished runs' files to a temporary folder (a study still running also has
-# unfinished run directories), then runs ovde table, ovde plot and studies/summarize.py.
+# unfinished run directories), then runs ovde table, ovde plot (curves; on GridChaos also
+# visits and the first-success curves, frg) and studies/summarize.py.
 set -euo pipefail
 study="${1:?usage: studies/report.sh STUDY_DIR}"
 py="${PYTHON:-.venv/bin/python}"
@@ -24,5 +25,8 @@ rm -rf "$study/tables"
 "$py" -m ovde.cli plot "$tmp/study" --kind curves --smooth 10 --out "$study/figures"
 if compgen -G "$tmp/study/runs/*/state_visits.npy" > /dev/null; then  # GridChaos studies
   "$py" -m ovde.cli plot "$tmp/study" --kind visits --out "$study/figures"
+fi
+if [ -f "$study/tables/survival.md" ]; then  # an env reports the goal: first-success curves
+  "$py" -m ovde.cli plot "$tmp/study" --kind frg --out "$study/figures"
 fi
 "$py" studies/summarize.py "$tmp/study" && cp "$tmp/study/diagnostics.md" "$tmp/study/diagnostics.csv" "$study/"
