@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -227,3 +228,15 @@ def test_plot_frg_without_a_goal_is_one_error_line(tmp_path, capsys):
     one_error_line(cap.err, "--kind frg", "reached_goal")
     assert not out.exists()
 
+
+def test_table_without_scipy_writes_the_rest_and_names_the_extra(tmp_path, capsys,
+                                                                 monkeypatch):
+    root = _study(tmp_path / "study")
+    monkeypatch.setitem(sys.modules, "scipy.stats", None)  # its import raises ImportError
+    out = tmp_path / "out"
+    assert main(["table", str(root), "--out", str(out), "--reps", "20"]) == 0
+    cap = capsys.readouterr()
+    assert "survival tables left out: they need scipy >= 1.11" in cap.err
+    assert "pip install 'ovde[analysis]'" in cap.err
+    assert not {"survival.md", "logrank.md"} & {p.name for p in out.iterdir()}
+    assert "results.md" in {p.name for p in out.iterdir()}
