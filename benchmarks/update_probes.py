@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/update_probes.py compile-losses   # torch.compile of the losses
     .venv/bin/python benchmarks/update_probes.py bf16             # bf16 matmuls (AMX / AVX512)
     .venv/bin/python benchmarks/update_probes.py fixed-cost       # what is not matmul
+    .venv/bin/python benchmarks/update_probes.py compiled-update --threads 1  # issue 25
 
 Each prints its numbers and writes them to benchmarks/results/update_probes.json (one key per
 probe). Hopper sizes (obs 11, act 3), 256x256, batch 256, 2 threads, one fixed batch;
@@ -17,6 +18,11 @@ before/after are interleaved in one process and the ratio is the median of per-r
   bfloat16 on CPUs with AVX512-BF16 / AMX) against "highest", whole DSAC and SAC updates.
 * fixed-cost: a DSAC update against the same forward computations under ``no_grad``, at
   8x8 / batch 8 (only the per-op cost left) and at 256x256 / batch 256.
+* compiled-update: ``Config.update_path`` "eager" against "compiled" (the whole update as one
+  compiled function, ``ovde.learners.compiled``), DSAC and SAC, each temperature order
+  ("after_actor", "first"), interleaved; the first compiled call's time (the compile); and a
+  torch.profiler split of the compiled DSAC update (matmuls against the rest). ``--threads``
+  (default 2 for the other probes).
 """
 
 from __future__ import annotations
@@ -181,16 +187,51 @@ def fixed_cost() -> dict[str, Any]:
     return out
 
 
+def compiled_update() -> dict[str, Any]:
+    from torch.profiler import profile
+
+    out: dict[str, Any] = {}
+    batch = _batch(256)
+    for cls, algo, temp in ((DSAC, "dsac", "after_actor"), (DSAC, "dsac", "first"),
+                            (SAC, "sac", "after_actor")):
+        lrn = {p: cls(Config(algo=algo, temperature_update=temp, update_path=p), 11, 3,
+                      torch.Generator().manual_seed(0)) for p in ("eager", "compiled")}
+        t = time.perf_counter()
+        lrn["compiled"].update(batch)
+        first_call_s = time.perf_counter() - t
+        for _ in range(5):
+            lrn["eager"].update(batch)
+            lrn["compiled"].update(batch)
+        res = _interleaved({p: (lambda p=p, lrn=lrn: lrn[p].update(batch)) for p in lrn},
+                           rounds=12, calls=20)
+        entry: dict[str, Any] = {"first_compiled_call_s": first_call_s, **res}
+        if algo == "dsac" and temp == "after_actor":
+            with profile() as prof:
+                for _ in range(20):
+                    lrn["compiled"].update(batch)
+            self_us = {e.key: e.self_cpu_time_total for e in prof.key_averages()}
+            total = sum(self_us.values())
+            matmul = sum(v for k, v in self_us.items() if k in ("aten::bmm", "aten::baddbmm",
+                                                                 "aten::mm", "aten::addmm"))
+            entry["profile_compiled_ms_per_update"] = {"total": total / 20 / 1e3,
+                                                       "matmuls": matmul / 20 / 1e3}
+        out[f"{algo}_{temp}"] = entry
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("probe", choices=["compile-losses", "bf16", "fixed-cost"])
+    p.add_argument("probe", choices=["compile-losses", "bf16", "fixed-cost", "compiled-update"])
+    p.add_argument("--threads", type=int, default=2)
     p.add_argument("--reference-loss", action="store_true")
     p.add_argument("--cpp-wrapper", action="store_true")
     p.add_argument("--out", type=Path, default=RESULTS)
     args = p.parse_args(argv)
     warnings.filterwarnings("ignore")
-    torch.set_num_threads(2)
-    if args.probe == "compile-losses":
+    torch.set_num_threads(args.threads)
+    if args.probe == "compiled-update":
+        res, key = compiled_update(), f"compiled-update-{args.threads}t"
+    elif args.probe == "compile-losses":
         res = compile_losses(args.reference_loss, args.cpp_wrapper)
         key = "compile-losses" + ("-reference" if args.reference_loss else "") + \
               ("-cpp-wrapper" if args.cpp_wrapper else "")
@@ -200,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
         res, key = fixed_cost(), "fixed-cost"
     print(json.dumps({key: res}, indent=1))
     data = json.loads(args.out.read_text()) if args.out.exists() else {}
-    data[key] = {"time": time.strftime("%Y-%m-%d %H:%M"), "torch": torch.__version__, **res}
+    data[key] = {"time": time.strftime("%Y-%m-%d %H:%M"), "torch": torch.__version__,
+                 "threads": args.threads, **res}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(data, indent=1) + "\n")
     return 0
