@@ -46,7 +46,7 @@ def _tensors(lrn):
 @pytest.mark.parametrize("cls, settings", [
     (DSAC, {"temperature_update": "after_actor"}),
     (DSAC, {"temperature_update": "first", "target_policy": False}),
-    (SAC, {"temperature_update": "after_actor"}),
+    (SAC, {"entropy_coef": 0.2}),  # SAC's MSE loss, and a fixed temperature
 ])
 def test_compiled_update_equals_the_eager_update_in_float64(cls, settings):
     """Five updates from the same weights and generator: every weight, target, Adam moment
