@@ -3,7 +3,7 @@ description: >-
   "Which reading" and "GridChaos at the paper's budget"): OVDE_G with the scale-free "full"
   gradient (Eq. 9, ovde_g_full) at explore step 25 (about 0.5 policy stds with the rlkit init),
   the relative variance floor; Table 5's row S, the paper-gridchaos preset at its 135,000
-  steps (1250 training epochs), seeds 0-4, beside gridchaos_S_1250.yaml's DSAC, DOAC and
+  steps (1250 training epochs), seeds 0-4, beside gridchaos_S_1250_main.yaml's DSAC, DOAC and
   OVDE_G. At 300 training epochs (reading study 4, seeds 0-1) it never reached the goal and put
   2.46% of its steps right of the centre (DSAC 3.5%). Prediction (H0 of the reading study): its
   first-success times are DSAC's; a first success in more seeds than DSAC's with log-rank

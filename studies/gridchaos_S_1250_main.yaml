@@ -3,7 +3,7 @@ description: >-
   budget"): Table 5's row S (noise S, mapped noise model, the paper-gridchaos preset: 10,000
   warm-up steps then 1250 training epochs of 100 steps, 135,000 steps), DSAC, DOAC and OVDE_G
   as printed (the "paper" reading of Eq. 17 and ovde 0.1's absolute variance floor, as study 1
-  ran it), seeds 0-4; the reading study's candidate runs beside it (gridchaos_S_1250_candidate.yaml).
+  ran it), seeds 0-4; the reading study's candidate runs beside it (gridchaos_S_1250_candidate.yaml; both sweeps live below studies/gridchaos_S_1250/).
   The paper: OVDE 59.30 +- 48.42 with FRG 229, DSAC 0.00 and 1250+, DOAC 3.02 and 1222.
   Predictions. H1 (the paper's claim: OVDE reaches the goal and DSAC / DOAC rarely): most OVDE_G
   seeds first reach the goal (evaluation) well inside 1250 epochs and few DSAC / DOAC seeds do;
