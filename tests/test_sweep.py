@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+import sweep_faults
 from helpers import one_error_line
 
 from ovde import sweep as lib
@@ -185,10 +186,21 @@ def test_the_cli_module_imports_nothing_heavy_at_module_level():
     names = set()
     for node in tree.body:
         if isinstance(node, ast.Import):
-            names |= {a.name.split(".")[0] for a in node.names}
+            names |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
-            names.add((node.module or "").split(".")[0])
-    assert names == {"__future__", "argparse", "signal", "sys", "importlib"}
+            names.add(node.module or "")
+    assert names == {"__future__", "argparse", "signal", "sys", "ovde.sweep.spec"}
+
+
+def test_the_spec_module_and_the_sweep_command_import_no_torch():
+    """``ovde.sweep.spec`` (and so ``ovde sweep --help``'s list of suites) loads no torch; the
+    rest of ``ovde.sweep`` loads on first use of its names."""
+    code = ("import sys, ovde.sweep.spec, ovde.sweep, ovde.commands.sweep; "
+            "assert 'torch' not in sys.modules, 'torch imported'; "
+            "assert ovde.sweep.suite_names() == ovde.sweep.spec.suite_names(); "
+            "assert 'torch' not in sys.modules; "
+            "ovde.sweep.run_sweep; assert 'torch' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 # -- bad input -----------------------------------------------------------------------------------
@@ -345,7 +357,8 @@ def test_local_sweep_with_a_killed_worker_resumes_to_identical_metrics(reference
     """One worker, so the order is fixed: dsac s0, ovde_g s0, dsac s1, ovde_g s1."""
     kills = tmp_path / "kills"
     kills.mkdir()
-    monkeypatch.setenv(lib.KILL_ENV, str(kills))
+    for key, value in sweep_faults.environment(kills).items():
+        monkeypatch.setenv(key, value)
     sweep_dir = tmp_path / "sweep"
     runs = sweep_dir / "runs"
 
@@ -386,18 +399,20 @@ def ray_cluster(tmp_path_factory):
     CPUs. Its workers inherit the environment, so the kill folder is set before it starts."""
     ray = pytest.importorskip("ray")
     kills = tmp_path_factory.mktemp("ray_kills")
-    old = os.environ.get(lib.KILL_ENV)
-    os.environ[lib.KILL_ENV] = str(kills)
+    armed = sweep_faults.environment(kills)
+    old = {key: os.environ.get(key) for key in armed}
+    os.environ.update(armed)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
              object_store_memory=100 * 1024**2)
     try:
         yield kills
     finally:
         ray.shutdown()
-        if old is None:
-            os.environ.pop(lib.KILL_ENV, None)
-        else:
-            os.environ[lib.KILL_ENV] = old
+        for key, value in old.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 @pytest.mark.slow
@@ -442,13 +457,13 @@ def test_a_failed_run_is_one_line_in_the_index_and_the_sweep_goes_on(ray_cluster
     assert code == 1                               # a run failed: non-zero, not bad input
     out = capsys.readouterr().out
     bad, good = "dsac__GridChaos-v0__device=cuda__s0", "dsac__GridChaos-v0__device=cpu__s0"
-    assert f"failed  {bad}  ConfigError: device='cuda': no CUDA device" in out
+    assert f"failed  {bad}  device='cuda': no CUDA device" in out
     assert f"done    {good}" in out
     assert "1 done, 1 failed" in out.splitlines()[-1]
     runs = lib.read_index(sweep_dir)["runs"]
     assert runs[good]["status"] == "done"
     assert runs[bad]["status"] == "failed" and "\n" not in runs[bad]["error"]
-    assert runs[bad]["error"].startswith("ConfigError: device='cuda'")
+    assert runs[bad]["error"].startswith("device='cuda': no CUDA device")
     assert "Traceback" in (sweep_dir / "errors" / f"{bad}.txt").read_text()
 
 

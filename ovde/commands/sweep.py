@@ -1,7 +1,8 @@
 """``ovde sweep SWEEP_DIR``: a grid of runs on a local process pool or a Ray cluster.
 
-The library is ``ovde.sweep``; this module only parses flags. It imports nothing heavy at
-module level (the training stack is imported inside ``main``), so ``ovde --help`` stays fast.
+The library is ``ovde.sweep``; this module only parses flags. At module level it imports only
+the torch-free ``ovde.sweep.spec`` (for the suites' names); the training stack is imported
+inside ``main``, so ``ovde --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -9,7 +10,8 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
-from importlib import resources
+
+from ovde.sweep.spec import suite_names
 
 EXIT_RUNS_FAILED = 1
 """Exit status when at least one run failed or was interrupted (bad input exits 2)."""
@@ -31,11 +33,6 @@ ids, status, host, start, end, error). See docs/experiments.md.
 """
 
 
-def _suite_names() -> list[str]:
-    folder = resources.files("ovde").joinpath("suites")
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
-
-
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand to ``subparsers``."""
     p = subparsers.add_parser(
@@ -43,14 +40,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         description="Run every combination of algorithms, envs, seeds and grid values as an "
                     "ordinary run directory under SWEEP_DIR/runs, with an index "
                     "SWEEP_DIR/sweep.json.",
-        epilog=_EPILOG.format(suites=", ".join(_suite_names())),
+        epilog=_EPILOG.format(suites=", ".join(suite_names())),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("sweep_dir", metavar="SWEEP_DIR",
                    help="the sweep's directory: new or empty, or one made by the same spec "
                         "(then finished runs are skipped and interrupted ones resumed)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--suite", default=None, metavar="NAME",
-                     help=f"a shipped study: {', '.join(_suite_names())} (default: none)")
+                     help=f"a shipped study: {', '.join(suite_names())} (default: none)")
     src.add_argument("--spec", default=None, metavar="FILE",
                      help="a YAML spec with keys algos, envs, seeds, preset, grid, set, "
                           "budget (default: none)")
