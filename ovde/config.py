@@ -9,25 +9,31 @@ YAML, and ``with_overrides`` applies ``key=value`` strings such as ``ovd.explore
 from __future__ import annotations
 
 import dataclasses
-import functools
-import math
-import numbers
 import re
-import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
+
+from ovde import codec
+from ovde.codec import (
+    coerce,
+    coerce_section,
+    field_types,
+    from_dict,
+    merge_settings,
+    section_from_dict,
+    tuples_to_lists,
+)
+from ovde.errors import ConfigError
+from ovde.fileio import atomic_write
+from ovde.yamlio import load_yaml, parse_scalar, read_yaml_file
 
 ZPi = Literal["gaussian", "quantile"]
 OVDGradient = Literal["paper", "pdf", "full"]
 VarFloor = Literal["relative", "absolute"]
 KForm = Literal["eq17", "eq15"]
 OVDStep = Literal["gradient", "trust_region"]
-
-
-class ConfigError(ValueError):
-    """A setting has a value it cannot take; the message names the setting and the value."""
 
 
 def _check(cond: bool, name: str, value: Any, why: str) -> None:
@@ -315,12 +321,12 @@ class Config:
         ``Config(hidden_sizes=[64, 64])`` holds the tuple (64, 64), ``Config(seed="3")`` is a
         ConfigError naming ``seed``. So the Python API, presets, config files and ``--set``
         share one path: coercion here, then ``validate``."""
-        for name, typ in _hints(type(self)).items():
+        for name, typ in field_types(type(self)).items():
             value = getattr(self, name)
             if dataclasses.is_dataclass(typ):
-                new = _coerce_section(name, typ, value)  # type: ignore[arg-type]
+                new = coerce_section(name, typ, value)  # type: ignore[arg-type]
             else:
-                new = _coerce(name, typ, value)
+                new = coerce(name, typ, value)
             if new is not value:
                 object.__setattr__(self, name, new)
         from ovde.registry import ALGORITHMS  # a misspelt algo fails here, not inside train
@@ -365,11 +371,11 @@ class Config:
     # -- serialisation -------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
-        return _tuples_to_lists(out)
+        return tuples_to_lists(out)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
-        return _from_dict(cls, data, prefix="")
+        return from_dict(cls, data, prefix="")
 
     def with_overrides(self, overrides: dict[str, Any] | list[str]) -> Config:
         """Apply ``{"ovd.beta": 1.0}`` or ``["ovd.beta=1.0"]``; values parsed as YAML scalars.
@@ -383,7 +389,7 @@ class Config:
                 if "=" not in item:
                     raise ConfigError(f"--set {item!r}: expected key=value")
                 key, raw = item.split("=", 1)
-                pairs.append((key.strip(), _parse_scalar(raw)))
+                pairs.append((key.strip(), parse_scalar(raw)))
         else:
             pairs = list(overrides.items())
         data = self.to_dict()
@@ -402,7 +408,7 @@ class Config:
                             child = node[p] = {}
                         node = child
                     continue
-                hints = _hints(cls)
+                hints = field_types(cls)
                 if p not in hints:
                     raise ConfigError(f"{key}={value!r}: unknown setting {key!r}; "
                                       "see docs/config.md")
@@ -432,177 +438,10 @@ class Config:
         return self.with_overrides(dict(spec.overrides)) if spec.overrides else self
 
 
-def merge_settings(base: dict[str, Any], over: dict[str, Any],
-                   replace: tuple[str, ...] = ("env_kwargs",)) -> dict[str, Any]:
-    """``over`` on top of ``base``; nested sections are merged key by key, except the keys in
-    ``replace``, which ``over`` replaces whole (a preset's or config file's ``env_kwargs`` are
-    the env's arguments, not additions to another env's)."""
-    out = dict(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict) and k not in replace:
-            out[k] = merge_settings(out[k], v, replace)
-        else:
-            out[k] = v
-    return out
-
-
-def _tuples_to_lists(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _tuples_to_lists(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_tuples_to_lists(v) for v in obj]
-    return obj
-
-
-def _parse_scalar(raw: str) -> Any:
-    """A ``--set`` value as YAML (``load_yaml``: ``3e-4`` is a float); text that is not valid
-    YAML is the string itself."""
-    try:
-        return load_yaml(raw, "--set")
-    except ConfigError:
-        return raw
-
-
-_HINTS: dict[type, dict[str, Any]] = {}
-
-
-def _hints(cls: type) -> dict[str, Any]:
-    """The real (evaluated) field types of a config dataclass, cached."""
-    if cls not in _HINTS:
-        _HINTS[cls] = typing.get_type_hints(cls)
-    return _HINTS[cls]
-
-
-def nested_sections(cls: type = None) -> dict[str, type]:  # type: ignore[assignment]
-    """``{field: config class}`` of the dataclass-typed fields of ``cls`` (Config's ``ovd``,
-    ``oac``, ``rnd``): derived from the annotations, so a new section is one field."""
-    cls = Config if cls is None else cls
-    return {n: t for n, t in _hints(cls).items()
-            if isinstance(t, type) and dataclasses.is_dataclass(t)}
-
-
-def _type_name(t: Any) -> str:
-    if typing.get_origin(t) is Literal:
-        return " or ".join(repr(a) for a in typing.get_args(t))
-    if t is type(None):
-        return "null"
-    return getattr(t, "__name__", None) or str(t).replace("typing.", "")
-
-
-def _coerce(name: str, typ: Any, value: Any) -> Any:
-    """Convert ``value`` to the real type ``typ`` (from ``typing.get_type_hints``) or raise
-    ConfigError naming the setting.
-
-    Handles bool, int, float (finite), str, ``Literal[...]``, unions (``float | str``,
-    ``X | None``), ``tuple[int, ...]``, ``dict[str, Any]`` and ``Any``; any other annotation is
-    a TypeError (a programming error, pinned by a test over every field), never a pass-through.
-    """
-    bad = ConfigError(f"{name}={value!r}: expected {_type_name(typ)}")
-    origin, args = typing.get_origin(typ), typing.get_args(typ)
-    if typ is Any:
-        return value
-    if typ is type(None):
-        if value is None:
-            return None
-        raise bad
-    if typ is bool:
-        if isinstance(value, bool):
-            return value
-        raise bad
-    if typ is int:
-        if isinstance(value, bool):
-            raise bad
-        if isinstance(value, int):
-            return value
-        if isinstance(value, numbers.Integral):  # e.g. numpy.int64 from np.arange
-            return int(value)
-        if isinstance(value, numbers.Real) and math.isfinite(value) \
-                and float(value).is_integer():
-            return int(float(value))
-        raise bad
-    if typ is float:
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise bad
-        if type(value) is float and math.isfinite(value):
-            return value
-        v = float(value)
-        if not math.isfinite(v):
-            raise ConfigError(f"{name}={value!r}: must be finite")
-        return v
-    if typ is str:
-        if isinstance(value, str):
-            return value
-        raise bad
-    if origin is Literal:
-        if isinstance(value, str) and value in args:
-            return value
-        raise ConfigError(f"{name}={value!r}: must be {_type_name(typ)}")
-    if origin in (typing.Union, types.UnionType):
-        errors = []
-        for arm in args:
-            try:
-                return _coerce(name, arm, value)
-            except ConfigError as exc:
-                errors.append(exc)
-        if any("finite" in str(e) for e in errors):
-            raise next(e for e in errors if "finite" in str(e))
-        raise ConfigError(f"{name}={value!r}: expected "
-                          f"{' or '.join(_type_name(a) for a in args)}")
-    if origin is tuple:
-        if len(args) == 2 and args[1] is Ellipsis:
-            items = [value] if not isinstance(value, (list, tuple)) else list(value)
-            try:
-                return tuple(_coerce(name, args[0], v) for v in items)
-            except ConfigError:
-                raise ConfigError(f"{name}={value!r}: expected a list of "
-                                  f"{_type_name(args[0])}") from None
-        raise TypeError(f"config field {name}: unsupported annotation {typ!r}")
-    if origin is dict:
-        if isinstance(value, dict) and all(isinstance(k, str) for k in value):
-            return dict(value)
-        raise ConfigError(f"{name}={value!r}: expected a mapping")
-    raise TypeError(f"config field {name}: unsupported annotation {typ!r}")
-
-
-def _coerce_section(name: str, cls: type, value: Any) -> Any:
-    """A nested section (``ovd``, ``oac``, ``rnd``) with each field coerced; a mapping is
-    read as the section (``Config(ovd={"beta": 2.0})``)."""
-    if isinstance(value, dict):
-        return _from_dict(cls, value, prefix=f"{name}.")
-    if not isinstance(value, cls):
-        raise ConfigError(f"{name}={value!r}: expected {cls.__name__} or a mapping")
-    changed = {}
-    for f, typ in _hints(cls).items():
-        v = getattr(value, f)
-        new = (_coerce_section(f"{name}.{f}", typ, v) if isinstance(typ, type)
-               and dataclasses.is_dataclass(typ) else _coerce(f"{name}.{f}", typ, v))
-        if new is not v:
-            changed[f] = new
-    return dataclasses.replace(value, **changed) if changed else value  # type: ignore[type-var]
-
-
-def _from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
-    if not isinstance(data, dict):
-        raise ConfigError(f"{prefix.rstrip('.') or 'config'}={data!r}: expected a mapping")
-    hints = _hints(cls)
-    for key in data:
-        if key not in hints:
-            raise ConfigError(f"{prefix}{key}={data[key]!r}: unknown setting {prefix + key!r}")
-    kwargs: dict[str, Any] = {}
-    for name, typ in hints.items():
-        if name not in data:
-            continue
-        value = data[name]
-        if dataclasses.is_dataclass(typ):
-            kwargs[name] = _from_dict(typ, value, prefix=f"{prefix}{name}.")  # type: ignore[arg-type]
-        else:
-            kwargs[name] = _coerce(prefix + name, typ, value)
-    return cls(**kwargs)
-
-
-def section_from_dict(cls: type, data: dict[str, Any], prefix: str) -> Any:
-    """An extension's settings (``Config.extensions[key]``) as its config class, checked."""
-    return _from_dict(cls, data, prefix)
+def nested_sections(cls: type | None = None) -> dict[str, type]:
+    """``{field: config class}`` of the sections of ``cls`` (default ``Config``: ``ovd``,
+    ``oac``, ``rnd``), from its annotations (``ovde.codec.nested_sections``)."""
+    return codec.nested_sections(Config if cls is None else cls)
 
 
 # -- config files ------------------------------------------------------------------------------
@@ -618,69 +457,10 @@ def config_yaml_text(config: Config, filename: str = "config.yaml") -> str:
 
 
 def write_config_yaml(path: str | Path, config: Config) -> None:
-    """The fully resolved config, via a temporary file and a rename;
+    """The fully resolved config, written atomically (``ovde.fileio.atomic_write``);
     ``ovde train --config PATH --run-dir NEW`` reruns it."""
     p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(config_yaml_text(config, p.name))
-    tmp.replace(p)
-
-
-# -- YAML, bounded ------------------------------------------------------------------------------
-YAML_MAX_BYTES = 1 << 20
-"""The largest YAML text ovde reads (config files, specs, presets, suites, ``--set``): 1 MiB."""
-YAML_MAX_DEPTH = 64
-"""The deepest nesting of mappings and lists in it (a config is 3 levels deep)."""
-YAML_MAX_NODES = 100_000
-"""The most nodes it may hold once every alias is expanded (an alias bomb has 10**9)."""
-
-_EXP_FLOAT = re.compile(r"[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+")
-"""Floats in exponent form without a dot or without a sign (``3e-4``, ``1e5``, ``1.0e5``): YAML
-1.2 floats that PyYAML (YAML 1.1) reads as strings."""
-
-
-def load_yaml(text: str, where: str) -> Any:
-    """Parse YAML ``text`` with ovde's one loader; ConfigError, one line naming ``where``.
-
-    The loader is PyYAML's safe loader with bounds and two fixes: text over
-    ``YAML_MAX_BYTES``, nesting deeper than ``YAML_MAX_DEPTH``, more than ``YAML_MAX_NODES``
-    nodes once aliases are expanded (alias bombs) or a recursive alias are refused before
-    anything is built; a key given twice in one mapping, or a key that is a list or a mapping
-    (a "complex key"), is an error (PyYAML would keep the last, or fail with a TypeError); and
-    YAML 1.2 floats such as ``3e-4`` and ``1e5`` are floats (PyYAML reads them as strings).
-    """
-    import yaml
-
-    if len(text) > YAML_MAX_BYTES:
-        raise ConfigError(f"{where}: {len(text)} characters, more than the {YAML_MAX_BYTES} a "
-                          "config or spec may have")
-    try:
-        return yaml.load(text, Loader=_unique_key_loader())
-    except RecursionError:
-        raise ConfigError(f"{where}: not valid YAML (nested too deeply)") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "syntax error"
-        raise ConfigError(f"{where}: not valid YAML{at} "
-                          f"({' '.join(str(problem).split())})") from None
-
-
-def read_yaml_file(path: str | Path, where: str | None = None) -> Any:
-    """The parsed YAML file at ``path`` (``load_yaml``); ConfigError, one line naming it, when
-    it cannot be read, is not UTF-8 or not valid YAML. ``where``: how the message names it."""
-    p = Path(path)
-    where = where or f"config file {p}"
-    try:
-        with p.open("rb") as fh:
-            raw = fh.read(YAML_MAX_BYTES + 1)
-        text = raw.decode("utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{where}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{where}: not UTF-8 text (byte {exc.object[exc.start]:#04x} "
-                          f"at offset {exc.start})") from None
-    return load_yaml(text, where)
+    atomic_write(p, config_yaml_text(config, p.name))
 
 
 def read_config_settings(path: str | Path) -> dict[str, Any]:
@@ -709,86 +489,8 @@ def load_config_yaml(path: str | Path) -> Config:
     return Config.from_dict(read_config_settings(path))
 
 
-@functools.cache
-def _unique_key_loader() -> type:
-    """A ``yaml.SafeLoader`` subclass (built on first use: ``import ovde`` needs no yaml)."""
-    import yaml
-    from yaml.composer import ComposerError
-    from yaml.constructor import ConstructorError
-
-    class UniqueKeyLoader(yaml.SafeLoader):
-        """PyYAML's safe loader, bounded (``load_yaml``), refusing a key that appears twice
-        in one mapping or that is not a scalar, and reading YAML 1.2 exponent floats."""
-
-        _depth = 0
-
-        def compose_node(self, parent: Any, index: Any) -> Any:
-            self._depth += 1
-            try:
-                if self._depth > YAML_MAX_DEPTH:
-                    raise ComposerError(None, None, f"nested more than {YAML_MAX_DEPTH} levels "
-                                        "deep", self.peek_event().start_mark)
-                return super().compose_node(parent, index)
-            finally:
-                self._depth -= 1
-
-        def compose_document(self) -> Any:
-            node = super().compose_document()
-            _check_size(node, ComposerError)
-            return node
-
-        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
-            seen: dict[Any, int] = {}
-            for key_node, _ in node.value:
-                if not isinstance(key_node, yaml.ScalarNode):
-                    raise ConstructorError(None, None, "a key that is a list or a mapping (a "
-                                           "complex key) is not a setting name",
-                                           key_node.start_mark)
-                key = self.construct_object(key_node, deep=deep)
-                line = key_node.start_mark.line + 1
-                if key in seen:
-                    raise ConstructorError(
-                        None, None, f"key {key!r} appears twice (lines {seen[key]} and {line})",
-                        key_node.start_mark)
-                seen[key] = line
-            return super().construct_mapping(node, deep=deep)
-
-    UniqueKeyLoader.yaml_implicit_resolvers = {
-        k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-    for first in "-+0123456789.":
-        UniqueKeyLoader.yaml_implicit_resolvers.setdefault(first, []).insert(
-            0, ("tag:yaml.org,2002:float", _EXP_FLOAT))
-    return UniqueKeyLoader
-
-
-def _check_size(root: Any, error: type) -> None:
-    """Refuse a node graph with more than ``YAML_MAX_NODES`` nodes once aliases are expanded,
-    or with a cycle (a recursive alias); memoised, so an alias bomb is counted in linear
-    time."""
-    import yaml
-
-    size: dict[int, int] = {}
-    active: set[int] = set()
-
-    def count(node: Any) -> int:
-        key = id(node)
-        if key in size:
-            return size[key]
-        if key in active:
-            raise error(None, None, "a recursive alias (a node that contains itself)",
-                        node.start_mark)
-        active.add(key)
-        total = 1
-        if isinstance(node, yaml.SequenceNode):
-            total += sum(count(child) for child in node.value)
-        elif isinstance(node, yaml.MappingNode):
-            total += sum(count(k) + count(v) for k, v in node.value)
-        active.discard(key)
-        if total > YAML_MAX_NODES:
-            raise error(None, None, f"more than {YAML_MAX_NODES} values once its aliases are "
-                        "expanded (an alias bomb?)", node.start_mark)
-        size[key] = total
-        return total
-
-    if root is not None:
-        count(root)
+__all__ = [
+    "SEED_LIMIT", "Config", "ConfigError", "OACConfig", "OVDConfig", "RNDConfig",
+    "config_yaml_text", "load_config_yaml", "load_yaml", "merge_settings", "nested_sections",
+    "read_config_settings", "read_yaml_file", "section_from_dict", "write_config_yaml",
+]

@@ -8,6 +8,11 @@ import signal
 from pathlib import Path
 
 
+class ConfigError(ValueError):
+    """A setting has a value it cannot take; the message names the setting and the value
+    (also importable from ``ovde.config``)."""
+
+
 class CheckpointError(RuntimeError):
     """A checkpoint is missing, truncated, corrupted or not an ovde checkpoint."""
 

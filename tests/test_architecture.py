@@ -21,7 +21,8 @@ import ovde
 from ovde import Config, ConfigError, registry
 from ovde.callbacks import Callback
 from ovde.cli import main
-from ovde.config import _coerce, _hints, nested_sections
+from ovde.codec import coerce, field_types
+from ovde.config import nested_sections
 from ovde.explorers.base import ActionShiftExplorer, ExploreOutput
 from ovde.metrics import fixed_columns
 
@@ -389,32 +390,32 @@ def test_coercion_handles_every_field_annotation():
     classes = [Config, *nested_sections().values()]
     for cls in classes:
         for f in dataclasses.fields(cls):
-            typ = _hints(cls)[f.name]
+            typ = field_types(cls)[f.name]
             if dataclasses.is_dataclass(typ):
                 continue
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
             if isinstance(default, tuple):
                 default = list(default)
             # The field's own default always passes (coercion knows every annotation).
-            _coerce(f"{cls.__name__}.{f.name}", typ, default)
+            coerce(f"{cls.__name__}.{f.name}", typ, default)
 
 
 def test_coercion_by_real_types():
-    assert _coerce("x", float | None, None) is None
+    assert coerce("x", float | None, None) is None
     with pytest.raises(ConfigError, match=r"x='abc': expected float or null"):
-        _coerce("x", float | None, "abc")
-    assert _coerce("x", float | str, 2) == 2.0 and _coerce("x", float | str, "auto") == "auto"
+        coerce("x", float | None, "abc")
+    assert coerce("x", float | str, 2) == 2.0 and coerce("x", float | str, "auto") == "auto"
     with pytest.raises(ConfigError, match="expected float or str"):
-        _coerce("x", float | str, True)
-    assert _coerce("x", tuple[int, ...], 64) == (64,)
+        coerce("x", float | str, True)
+    assert coerce("x", tuple[int, ...], 64) == (64,)
     with pytest.raises(ConfigError, match="expected a list of int"):
-        _coerce("x", tuple[int, ...], [64, "a"])
+        coerce("x", tuple[int, ...], [64, "a"])
     with pytest.raises(ConfigError, match="must be 'gaussian' or 'quantile'"):
-        _coerce("ovd.z_pi", typing.Literal["gaussian", "quantile"], "gauss")
+        coerce("ovd.z_pi", typing.Literal["gaussian", "quantile"], "gauss")
     with pytest.raises(ConfigError, match="must be finite"):
-        _coerce("x", float, float("inf"))
+        coerce("x", float, float("inf"))
     with pytest.raises(TypeError, match="unsupported annotation"):
-        _coerce("x", set[int], {1})
+        coerce("x", set[int], {1})
 
 
 def test_the_extending_guide_runs_as_written():

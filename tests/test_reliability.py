@@ -315,11 +315,11 @@ def test_errors_inside_gymnasium_mujoco_or_torch_are_one_line(tmp_path, capsys, 
 
 # == property: random settings through the CLI =====================================================
 def _keys() -> list[str]:
-    from ovde.config import _hints
+    from ovde.codec import field_types
 
-    keys = [k for k in _hints(Config) if k not in nested_sections()]
+    keys = [k for k in field_types(Config) if k not in nested_sections()]
     for sec, cls in nested_sections().items():
-        keys += [f"{sec}.{k}" for k in _hints(cls)]
+        keys += [f"{sec}.{k}" for k in field_types(cls)]
     return keys
 
 
@@ -352,11 +352,11 @@ def _typed(key: str):
     are valid set-ups), plus one wrong choice for literals."""
     import typing
 
-    from ovde.config import _hints
+    from ovde.codec import field_types
 
     cls, name = (Config, key) if "." not in key else \
         (nested_sections()[key.split(".")[0]], key.split(".")[1])
-    typ = _hints(cls)[name]
+    typ = field_types(cls)[name]
     origin, args = typing.get_origin(typ), typing.get_args(typ)
     if typ is bool:
         values = st.booleans()

@@ -14,8 +14,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ovde.config import ConfigError, load_yaml, read_yaml_file
 from ovde.dotted import flatten
+from ovde.errors import ConfigError
+from ovde.yamlio import load_yaml, read_yaml_file
 
 DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 """Five seeds, as in the paper ("5 trails with different seeds", Appendix E.5)."""
