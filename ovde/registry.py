@@ -65,6 +65,10 @@ class ComponentEntry:
     columns: tuple[str, ...] = ()
     """The metrics.csv columns it records (from ``update`` or its diagnostics), placed after
     the loop's own in every run's metrics (``ovde.metrics``); ``nan`` in runs without it."""
+    inspect: Callable[[Any, Any, Any], dict[str, Any]] | None = None
+    """An explorer's inspection hook for ``ovde inspect`` (docs/inspect.md):
+    ``inspect(quantiles [B, E, N], settings, noise [B, K] or None) -> {column: [B] tensor}``,
+    what the explorer reads from the critics at each (state, action). None: not inspectable."""
 
 
 @dataclass(frozen=True)
@@ -170,12 +174,13 @@ def _load_builtins(kind: Kind) -> None:
 
 def _register(kind: Kind, name: str, factory: Callable[[Any, BuildContext], Any],
               config_key: str | None, config_cls: type | None, description: str,
-              columns: tuple[str, ...] = ()) -> ComponentEntry:
+              columns: tuple[str, ...] = (), inspect: Callable[..., Any] | None = None
+              ) -> ComponentEntry:
     if not name or not isinstance(name, str):
         raise ValueError(f"a {kind} needs a non-empty name; got {name!r}")
     old = _COMPONENTS[kind].get(name)
     entry = ComponentEntry(kind, name, factory, config_key, config_cls, description,
-                           tuple(columns))
+                           tuple(columns), inspect)
     if old is not None and old != entry:
         raise ValueError(f"{kind} {name!r} is already registered ({old.factory!r})")
     _COMPONENTS[kind][name] = entry
@@ -195,12 +200,15 @@ def register_learner(name: str, factory: Callable[[Any, BuildContext], Any], *,
 
 def register_explorer(name: str, factory: Callable[[Any, BuildContext], Any], *,
                       config_key: str | None = None, config_cls: type | None = None,
-                      description: str = "", columns: tuple[str, ...] = ()
+                      description: str = "", columns: tuple[str, ...] = (),
+                      inspect: Callable[[Any, Any, Any], dict[str, Any]] | None = None
                       ) -> ComponentEntry:
     """Register an explorer: ``factory(settings, ctx)`` returns an object following the
     ``ovde.explorers.base.Explorer`` protocol. ``columns``: the diagnostics it reports that
-    should be fixed metrics.csv columns."""
-    return _register("explorer", name, factory, config_key, config_cls, description, columns)
+    should be fixed metrics.csv columns. ``inspect``: its inspection hook (see
+    ``ComponentEntry.inspect``), which makes it part of ``ovde inspect``'s figures."""
+    return _register("explorer", name, factory, config_key, config_cls, description, columns,
+                     inspect)
 
 
 def register_algorithm(name: str, learner: str, explorer: str,

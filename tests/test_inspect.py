@@ -85,6 +85,31 @@ def test_action_values_are_the_explorers_own_diagnostics(z_pi, mode, k):
                                rtol=1e-12, atol=1e-12)
 
 
+def test_an_explorer_registered_with_an_inspection_hook_is_inspected(monkeypatch):
+    """The columns come from the explorers' registered hooks (OVD's and OAC's built in); an
+    extension's hook adds its own when its settings are given; without the hooks that give
+    the figures' columns, one line naming what is inspectable."""
+    from ovde.registry import register_explorer, unregister
+
+    critic = SetCritic()
+    obs, u, _ = _policy_inputs()
+    assert sorted(insp.inspectable()) == ["oac", "ovd"]
+    register_explorer("probe", lambda settings, ctx: None,
+                      inspect=lambda q, settings, noise: {"probe": q.mean(dim=(1, 2)) * settings})
+    try:
+        vals = insp.action_values(critic, obs, torch.tanh(u), OVDConfig(), OACConfig(),
+                                  settings={"probe": 2.0})
+        torch.testing.assert_close(vals["probe"], vals["q_mean"] * 2.0)
+        assert list(vals)[:8] == list(insp.COLUMNS)
+    finally:
+        unregister("explorer", "probe")
+    monkeypatch.setattr(insp, "inspectable", lambda: {"ovd": ovde.registry.get_component(
+        "explorer", "ovd")})
+    with pytest.raises(ConfigError, match="no registered explorer gives 'sigma_q'.*"
+                                          "inspectable: ovd"):
+        insp.action_values(critic, obs, torch.tanh(u), OVDConfig(), OACConfig())
+
+
 def test_action_values_by_hand():
     critic = SetCritic()
     obs = torch.tensor([[1.0, 0.0, 0.0]], dtype=F64)

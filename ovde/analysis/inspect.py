@@ -36,8 +36,7 @@ from ovde.analysis.inspect_draw import COLUMNS, plot_actions, plot_map, plot_vis
 from ovde.callbacks import StateVisits, VisitWindows, position_spec
 from ovde.checkpoint import find_checkpoint, find_run_checkpoint, load_checkpoint
 from ovde.config import Config, ConfigError, OACConfig, OVDConfig
-from ovde.oac_math import oac_upper_bound
-from ovde.ovd_math import ovd_terms
+from ovde.registry import components
 
 FIGURES: tuple[str, ...] = ("actions", "uncertainty-map", "visits")
 
@@ -73,9 +72,27 @@ def z_bar_noise(k_samples: int, seed: int = 0, dtype: torch.dtype = torch.float3
     return torch.randn((1, k_samples), generator=gen, dtype=dtype)
 
 
+def inspectable() -> dict[str, Any]:
+    """The registered explorers with an inspection hook (``register_explorer(...,
+    inspect=...)``), by name: OVD's and OAC's are built in."""
+    return {n: e for n, e in components("explorer").items() if e.inspect is not None}
+
+
+def extension_settings(config: Config) -> dict[str, Any]:
+    """The settings of the inspectable explorers that live in ``config.extensions``, by
+    explorer name, read as their config classes (the hooks of the others get none)."""
+    from ovde.trainer import component_settings
+
+    return {n: component_settings(config, e.config_key, e.config_cls)
+            for n, e in inspectable().items()
+            if e.config_key is not None and e.config_key in config.extensions}
+
+
 def action_values(critic: CriticFn, obs: Tensor, actions: Tensor, ovd: OVDConfig,
-                  oac: OACConfig, noise: Tensor | None = None) -> dict[str, Tensor]:
-    """``COLUMNS`` at each (obs[b], actions[b]).
+                  oac: OACConfig, noise: Tensor | None = None, *,
+                  settings: dict[str, Any] | None = None) -> dict[str, Tensor]:
+    """Every inspectable explorer's columns (``COLUMNS``: OVD's, then OAC's) at each
+    (obs[b], actions[b]), from one call of the critic through each registered hook.
 
     Args:
         critic: ``(obs [B, O], action [B, A]) -> quantiles [B, E, N]``, actions in the
@@ -83,6 +100,8 @@ def action_values(critic: CriticFn, obs: Tensor, actions: Tensor, ovd: OVDConfig
         obs: [B, O]. actions: [B, A].
         ovd, oac: the run's settings (beta, C, Z^pi form, guards; beta_UB).
         noise: [B, K] or [1, K] (broadcast) z-bar draws for K > 1, or None (K = 1).
+        settings: the settings of other inspectable explorers, by name (an extension's
+            hook runs only when its settings are given).
 
     Returns:
         ``{column: [B]}`` detached, float64 on the CPU.
@@ -90,19 +109,21 @@ def action_values(critic: CriticFn, obs: Tensor, actions: Tensor, ovd: OVDConfig
     if obs.dim() != 2 or actions.dim() != 2 or obs.shape[0] != actions.shape[0]:
         raise ValueError(f"obs must be [B, O] and actions [B, A]; got {tuple(obs.shape)} and "
                          f"{tuple(actions.shape)}")
+    given = {"ovd": ovd, "oac": oac, **(settings or {})}
+    out: dict[str, Tensor] = {}
     with torch.no_grad():
         q = critic(obs, actions)
-        if noise is not None:
-            noise = noise.to(q.dtype).expand(q.shape[0], -1)
-        t = ovd_terms(q, noise, beta=ovd.beta, c=ovd.c, z_pi=ovd.z_pi,
-                      pessimistic=ovd.pessimistic, phi_min=ovd.phi_min, var_eps=ovd.var_eps,
-                      var_floor=ovd.var_floor)
-        q_ub, sigma_q = oac_upper_bound(q, oac.beta_ub)
-    out = {"q_mean": t.mu, "sigma_epistemic": t.sigma_epistemic,
-           "sigma_aleatoric": t.sigma_aleatoric, "phi": t.phi.mean(dim=-1),
-           "m": t.m.mean(dim=-1), "objective": t.objective.mean(dim=-1), "sigma_q": sigma_q,
-           "q_ub": q_ub}
-    return {k: v.detach().to("cpu", torch.float64) for k, v in out.items()}
+        for name, entry in inspectable().items():
+            if name in given:
+                out.update(entry.inspect(q, given[name], noise))
+    missing = [c for c in COLUMNS if c not in out]
+    if missing:
+        raise ConfigError(f"ovde inspect: no registered explorer gives {missing[0]!r} (an "
+                          "explorer is inspectable when it registers an inspection hook, "
+                          "register_explorer(..., inspect=...); inspectable: "
+                          f"{', '.join(inspectable()) or 'none'})")
+    ordered = {**{c: out[c] for c in COLUMNS}, **out}  # the figures' columns first
+    return {k: v.detach().to("cpu", torch.float64) for k, v in ordered.items()}
 
 
 def policy_mean_action(actor: ActorFn, obs: Tensor) -> Tensor:
@@ -145,7 +166,8 @@ def uncertainty_map(critic: CriticFn, actor: ActorFn, reference: np.ndarray,
                     dims: tuple[int, int],
                     bounds: tuple[tuple[float, float], tuple[float, float]], ovd: OVDConfig,
                     oac: OACConfig, n: int = MAP_GRID, noise: Tensor | None = None,
-                    dtype: torch.dtype = torch.float32) -> MapData:
+                    dtype: torch.dtype = torch.float32, *,
+                    settings: dict[str, Any] | None = None) -> MapData:
     """Fig. 7d-f: ``action_values`` at (s, tanh(mu_T(s))) for the states of ``grid_states``,
     all in one batched call of the actor and one of the critic."""
     if n < 1:
@@ -153,7 +175,7 @@ def uncertainty_map(critic: CriticFn, actor: ActorFn, reference: np.ndarray,
     xs, ys, states = grid_states(reference, dims, bounds, n)
     obs = torch.as_tensor(states.reshape(n * n, -1), dtype=dtype)
     actions = policy_mean_action(actor, obs)
-    vals = action_values(critic, obs, actions, ovd, oac, noise)
+    vals = action_values(critic, obs, actions, ovd, oac, noise, settings=settings)
     vals["ratio"] = vals["sigma_epistemic"] / vals["sigma_aleatoric"]
     return MapData(xs, ys, states, actions.to(torch.float64).numpy().reshape(n, n, -1),
                    {k: v.numpy().reshape(n, n) for k, v in vals.items()})
@@ -325,7 +347,8 @@ def actions_data(run: LoadedRun, state: np.ndarray | None = None,
         labels, acts = perturbed_actions(mean, perturbation)
     obs = obs1.expand(acts.shape[0], -1)
     vals = action_values(run.critic, obs, torch.as_tensor(acts, dtype=torch.float32),
-                         run.config.ovd, run.config.oac, run.z_noise(seed))
+                         run.config.ovd, run.config.oac, run.z_noise(seed),
+                         settings=extension_settings(run.config))
     return ActionsData(s, labels, acts, {k: v.numpy() for k, v in vals.items()})
 
 
@@ -345,7 +368,8 @@ def map_data(run: LoadedRun, state: np.ndarray | None = None, n: int = MAP_GRID,
                           f"{ref.size}")
     (x0, x1), (y0, y1) = spec[1]
     return uncertainty_map(run.critic, run.actor, ref, spec[0], ((x0, x1), (y0, y1)),
-                           run.config.ovd, run.config.oac, n, run.z_noise(seed))
+                           run.config.ovd, run.config.oac, n, run.z_noise(seed),
+                           settings=extension_settings(run.config))
 
 
 def _is_grid_chaos(env: Any) -> bool:

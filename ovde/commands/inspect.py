@@ -9,8 +9,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-FIGURES = ("actions", "uncertainty-map", "visits")
-
 _EPILOG = """\
 examples:
   ovde inspect runs/gc --figure actions                      # Fig. 3c at the newest checkpoint
@@ -75,7 +73,7 @@ GRID_MAX = 1000
 
 
 def main(args: argparse.Namespace) -> int:
-    from ovde.analysis.inspect import inspect_run
+    from ovde.analysis.inspect import FIGURES, inspect_run
     from ovde.analysis.tables import check_choice
     from ovde.commands import writes_to
     from ovde.config import ConfigError

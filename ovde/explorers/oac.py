@@ -82,7 +82,16 @@ class OACExplorer(ActionShiftExplorer):
                               action_scale=self.action_scale, action_bias=self.action_bias)
 
 
+def inspect_values(quantiles: Tensor, settings: OACConfig, noise: Tensor | None
+                   ) -> dict[str, Tensor]:
+    """The inspection hook (``ovde inspect``): DOAC's sigma_Q and upper bound Q_UB at each
+    (state, action), as ``oac_upper_bound`` gives them (``noise`` unused)."""
+    q_ub, sigma_q = oac_upper_bound(quantiles, settings.beta_ub)
+    return {"sigma_q": sigma_q, "q_ub": q_ub}
+
+
 register_explorer("oac", lambda settings, ctx: OACExplorer(settings), config_key="oac",
                   config_cls=OACConfig, description="OAC's optimistic shift (DOAC on DSAC)",
                   columns=("sigma_epistemic", "shift_norm", "shift_std",
-                           "frac_shift_over_0p1_std"))
+                           "frac_shift_over_0p1_std"),
+                  inspect=inspect_values)

@@ -231,7 +231,23 @@ class OVDExplorer(ActionShiftExplorer):
             self.generator.set_state(state["generator"])
 
 
+def inspect_values(quantiles: Tensor, settings: OVDConfig, noise: Tensor | None
+                   ) -> dict[str, Tensor]:
+    """The inspection hook (``ovde inspect``): OVD's terms at each (state, action), the same
+    ``ovd_terms`` the explorer calls; ``phi``, ``m`` and ``objective`` averaged over the K
+    z-bar draws."""
+    if noise is not None:
+        noise = noise.to(quantiles.dtype).expand(quantiles.shape[0], -1)
+    t = ovd_terms(quantiles, noise, beta=settings.beta, c=settings.c, z_pi=settings.z_pi,
+                  pessimistic=settings.pessimistic, phi_min=settings.phi_min,
+                  var_eps=settings.var_eps, var_floor=settings.var_floor)
+    return {"q_mean": t.mu, "sigma_epistemic": t.sigma_epistemic,
+            "sigma_aleatoric": t.sigma_aleatoric, "phi": t.phi.mean(dim=-1),
+            "m": t.m.mean(dim=-1), "objective": t.objective.mean(dim=-1)}
+
+
 register_explorer("ovd", lambda settings, ctx: OVDExplorer(settings, generator=ctx.generator),
                   config_key="ovd", config_cls=OVDConfig,
                   description="OVD-Explorer (Algorithm 1, Eqs. 10-17)",
-                  columns=(*DIAGNOSTICS[:4], "frac_m_negative", *DIAGNOSTICS[4:]))
+                  columns=(*DIAGNOSTICS[:4], "frac_m_negative", *DIAGNOSTICS[4:]),
+                  inspect=inspect_values)
