@@ -232,11 +232,8 @@ class Config:
     device: str = "cpu"
     """"cpu", "cuda" or "cuda:<index>"."""
     update_path: Literal["eager", "compiled"] = "eager"
-    """How SAC / DSAC run their update: "eager" (``ActorCriticLearner.update``, the reference)
-    or "compiled" (``ovde.learners.compiled``: the whole update, losses, gradients, Adam and the
-    Polyak averages, as one ``torch.compile``d function; the same numbers within float
-    rounding, exact resume on either path; compiling costs seconds to a minute once per
-    process, docs/benchmarks.md)."""
+    """SAC / DSAC's update: "eager" (the reference) or "compiled" (``ovde.learners.compiled``, one
+    compiled function; float rounding apart the same numbers; docs/benchmarks.md)."""
     torch_threads: int = 0
     """torch.set_num_threads; 0 leaves torch's default."""
     deterministic: bool = False
