@@ -44,8 +44,8 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "peers.json"
 DOCS = ROOT / "docs" / "benchmarks.md"
 BEGIN, END = "<!-- BEGIN GENERATED: benchmarks/peers.py -->", "<!-- END GENERATED: peers -->"
-ALGOS = ("dsac", "dsac+compiled", "sac", "sac+compiled", "ovde_g+compile", "ovde_g+compiled",
-         "sb3_sac", "sb3_tqc", "sbx_sac", "sbx_tqc")
+ALGOS = ("dsac", "dsac+compiled", "sac", "sac+compiled", "doac", "doac+compiled",
+         "ovde_g+compile", "ovde_g+compiled", "sb3_sac", "sb3_tqc", "sbx_sac", "sbx_tqc")
 
 
 def sbx_available() -> bool:
@@ -64,7 +64,7 @@ def _ratio(times: dict[str, list[float]], a: str, b: str) -> float:
 
 
 def _dsac_same_path(algo: str) -> str:
-    """The DSAC row on the update path of an OVDE_G row."""
+    """The DSAC row on the update path of an explorer's row (OVDE_G, DOAC)."""
     return "dsac+compiled" if algo.endswith(speed.UPDATE_COMPILED_SUFFIX) else "dsac"
 
 
@@ -81,7 +81,8 @@ def summarise(raw: dict[str, Any], steps: int) -> list[dict[str, Any]]:
                 "vs_sbx_tqc": _ratio(times, algo, "sbx_tqc"),
                 "vs_sb3_tqc": _ratio(times, algo, "sb3_tqc"),
                 "vs_dsac_same_path": (_ratio(times, _dsac_same_path(algo), algo)
-                                      if algo.startswith("ovde_g") else float("nan")),
+                                      if algo.startswith(("ovde_g", "doac"))
+                                      else float("nan")),
             })
     return rows
 
@@ -98,12 +99,18 @@ def markdown(result: dict[str, Any]) -> str:
              f"configuration after {meta['warmup_steps']} untimed training steps "
              f"(the compiles); {meta['time']}.", "",
              "| env | threads | algo | steps/s median | min-max | vs sbx TQC | vs SB3 TQC | "
-             "OVDE_G wall / DSAC wall, same path |",
+             "wall / DSAC wall, same path (explorers) |",
              "|---|---:|---|---:|---:|---:|---:|---:|"]
     for r in result["summary"]:
         lines.append(f"| {r['env']} | {r['threads']} | {r['algo']} | {r['steps_per_s']:.1f} | "
                      f"{r['min']:.1f}-{r['max']:.1f} | {_fmt(r['vs_sbx_tqc'])} | "
                      f"{_fmt(r['vs_sb3_tqc'])} | {_fmt(r['vs_dsac_same_path'])} |")
+    evals = [(key, a, r["eval_seconds_5_episodes"]) for key, res in result["raw"].items()
+             for a, r in res["algos"].items() if "eval_seconds_5_episodes" in r]
+    if evals:
+        lines += ["", "Evaluation (5 deterministic GridChaos episodes, the actor's mean at each "
+                  "step), seconds:", "", "| env@threads | algo | seconds |", "|---|---|---:|"]
+        lines += [f"| {key} | {a} | {sec:.2f} |" for key, a, sec in evals]
     if result.get("compile_s"):
         lines += ["", "Warm-up segments (the first training steps: torch.compile / XLA JIT "
                   "included), seconds:", "",
@@ -172,7 +179,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                                 threads)
             key = f"{env_id}@{threads}"
             raw[key] = {"env_id": env_id, "threads": threads,
-                        "algos": {a: {"seconds": r["seconds"], "peak_rss_mb": r["peak_rss_mb"]}
+                        "algos": {a: {k: r[k] for k in ("seconds", "peak_rss_mb",
+                                                        "eval_seconds_5_episodes") if k in r}
                                   for a, r in res.items()}}
             compile_s[key] = warm
     import torch
