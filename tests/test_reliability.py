@@ -1035,7 +1035,10 @@ def test_sighup_stops_a_run_like_sigterm_with_a_pasteable_resume_command(tmp_pat
     command = err.split("continue with: ", 1)[1].strip()
     assert shlex.split(command) == ["ovde", "train", "--resume", str(run_dir)]
     found = latest_checkpoint(run_dir / "checkpoints")
-    assert found is not None and found[1]["env_steps"] > 200
+    # The signal's checkpoint (there was none before it), at or after the 200 steps of the
+    # two epochs seen: exactly 200 when the signal lands before the third epoch's first step
+    # (a loaded machine; CI saw it once).
+    assert found is not None and found[1]["env_steps"] >= 200
     assert not (run_dir / LOCK_NAME).exists()
 
 
