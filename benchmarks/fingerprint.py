@@ -96,6 +96,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="a setting for every run (repeatable), e.g. update_path=compiled")
     args = p.parse_args(argv)
     if args.compare:
+        missing = [str(f) for f in args.compare if not f.is_file()]
+        if missing:
+            p.error(f"--compare: no such file: {', '.join(missing)}")
         a, b = (json.loads(f.read_text()) for f in args.compare)
         return 0 if compare(a, b) else 1
     warnings.filterwarnings("ignore")
