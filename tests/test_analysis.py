@@ -151,6 +151,26 @@ def test_grouping_settings_and_variants(tmp_path):
                                                "ovde_q [ovd_gradient=paper]"]}
 
 
+def test_a_number_no_algorithm_varies_names_the_algorithm_not_the_setting(tmp_path):
+    """One explore step per algorithm (a spec per algorithm, as issue 22's row S): the key is a
+    variant, so DSAC and both OVDE variants share one setting (and are compared); dsac's
+    unused OVD value labels nothing."""
+    root = tmp_path / "s"
+    for seed in (0, 1):
+        write_run(root / f"dsac{seed}", [1.0], seed=seed, **{"ovd.explore_step": 0.05})
+        write_run(root / f"g{seed}", [2.0], algo="ovde_g", seed=seed,
+                  **{"ovd.explore_step": 0.05})
+        write_run(root / f"full{seed}", [3.0], algo="ovde_g_full", seed=seed,
+                  **{"ovd.explore_step": 25.0})
+    study = collect.load_study(root)
+    assert study.setting_keys == ("env_id",)
+    assert study.variant_keys == ("ovd.explore_step",)
+    (algos,) = study.groups().values()
+    assert list(algos) == ["dsac", "ovde_g [explore_step=0.05]",
+                           "ovde_g_full [explore_step=25]"]
+    assert all(len(runs) == 2 for runs in algos.values())
+
+
 def test_variant_key_that_does_not_apply_still_separates_runs(tmp_path):
     # a grid over ovd.ovd_gradient that also ran dsac once per value: two dsac runs of seed 0
     for grad in ("paper", "pdf"):

@@ -10,7 +10,8 @@ that differ across the runs are found by comparing the flattened configs
 the OVD settings that an algorithm defines (``ovd.z_pi``, ``ovd.pessimistic``: they follow
 from ``algo``) and the keys that change how a run is executed but not what it computes
 (``IGNORED_KEYS``). Of the keys that differ, ``env_id``, every ``env_kwargs.*`` key and every
-numeric key (a grid parameter such as ``ovd.explore_step``) define the setting; the others
+numeric key that some algorithm's runs vary (a grid parameter such as ``ovd.explore_step``)
+define the setting (a number that differs only between algorithms is a variant); the others
 (strings and booleans such as ``ovd.ovd_gradient``) label a variant of the algorithm, e.g.
 ``ovde_g [ovd_gradient=pdf]`` (an explorer's keys only on the algorithms with that explorer:
 plain ``dsac`` beside it). ``env_id`` and the ``env_kwargs.*`` keys are part of every
@@ -357,7 +358,15 @@ def describe(runs: Sequence[Run], skipped: Sequence[Path] = ()) -> Study:
             continue
         numeric = all(isinstance(v, int | float) and not isinstance(v, bool)
                       for v in values if v is not None)
-        if always or numeric:
+        if numeric and not always and not any(
+                len({_hashable(r.config.get(k)) for r in runs
+                     if r.algo == algo and not defines(algo, k)}) > 1
+                for algo in {r.algo for r in runs}):
+            # A number that no algorithm's runs vary (one explore step per algorithm, as in
+            # a spec per algorithm) names an algorithm, not a grid point: a variant, so the
+            # algorithms share their setting and are compared (docs/experiments.md).
+            variant.append(k)
+        elif always or numeric:
             setting.append(k)
         else:
             variant.append(k)
