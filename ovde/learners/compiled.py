@@ -49,14 +49,10 @@ def compiled_update_available() -> str | None:
     if not hasattr(torch, "compile") or not hasattr(torch, "func") \
             or not hasattr(torch.func, "grad_and_value"):
         return f"torch {torch.__version__} has no torch.compile / torch.func.grad_and_value"
-    try:
-        import shutil
+    import shutil
 
-        from torch._inductor import cpp_builder  # noqa: F401 - inductor's C++ backend
-        if not any(shutil.which(c) for c in ("g++", "c++", "clang++")):
-            return "inductor needs a C++ compiler (g++ or clang++) on PATH"
-    except ImportError as exc:  # pragma: no cover - depends on the build
-        return f"torch inductor is missing ({exc})"
+    if not any(shutil.which(c) for c in ("g++", "c++", "clang++")):
+        return "inductor needs a C++ compiler (g++ or clang++) on PATH"
     return None
 
 
