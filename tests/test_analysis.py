@@ -260,7 +260,8 @@ def test_table_command_writes_three_formats(sweep, tmp_path, capsys):
     cap = capsys.readouterr()
     assert sorted(p.name for p in out.iterdir()) == [  # survival, logrank: GridChaos reports
         "iqm.csv", "iqm.md", "logrank.csv", "logrank.md", "pi.csv", "pi.md",  # the goal
-        "results.csv", "results.md", "results.tex", "survival.csv", "survival.md"]
+        "results.csv", "results.md", "results.tex", "separation.csv", "separation.md",
+        "survival.csv", "survival.md"]
     md = (out / "results.md").read_text()
     assert cap.out.startswith(md)
     assert "sample standard deviation across seeds (ddof=1)" in md
@@ -309,7 +310,7 @@ def test_table_format_subset_and_default_out(sweep, capsys, monkeypatch, tmp_pat
     assert not (sweep / "tables").exists()
     assert sorted(p.name for p in out.iterdir()) == [
         "iqm.csv", "iqm.md", "logrank.csv", "logrank.md", "pi.csv", "pi.md", "results.csv",
-        "survival.csv", "survival.md"]
+        "separation.csv", "separation.md", "survival.csv", "survival.md"]
     assert "half the sample standard deviation" in capsys.readouterr().out
     rows = list(csv.DictReader(io.StringIO((out / "results.csv").read_text())))
     assert [r["algorithm"] for r in rows] == ["dsac", "ovde_g", "dsac"]

@@ -20,8 +20,10 @@ examples:
   ovde table runs/table3 --metric last8pct --spread half-std --out results/ --format md,tex
 
 files written to --out: results.md, results.csv, results.tex (the --format ones), iqm.md,
-iqm.csv, pi.md, pi.csv; where an env reports the goal (GridChaos) also survival.md,
-survival.csv, logrank.md, logrank.csv (first success as a time-to-event). A run directory
+iqm.csv, pi.md, pi.csv; separation.md, separation.csv where a setting has two or more
+algorithms (when one learning curve separates from another, Fig. 4b); where an env reports the
+goal (GridChaos) also survival.md, survival.csv, logrank.md, logrank.csv (first success as a
+time-to-event). A run directory
 is any folder holding config.yaml and metrics.csv, at any depth below SWEEP.
 docs/experiments.md explains every column.
 """
@@ -56,6 +58,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="spread across seeds: std (sample standard deviation, ddof=1), "
                         "half-std (half of it, as the paper's captions say), sem (std / "
                         "sqrt(seeds)) (default: std)")
+    p.add_argument("--smooth", type=int, default=10, metavar="K",
+                   help="the separation table's curves: a trailing moving average over K "
+                        "epochs, as ovde plot --kind curves (default: 10; 1: none)")
     p.add_argument("--reps", type=int, default=2000, metavar="R",
                    help="bootstrap replications of the IQM and PI intervals (default: 2000)")
     p.add_argument("--finished-only", action="store_true",
@@ -75,6 +80,9 @@ def main(args: argparse.Namespace) -> int:
     if args.metric is not None:
         tables.check_choice("--metric", args.metric, tables.METRICS)
     tables.check_choice("--spread", args.spread, tables.SPREADS)
+    from ovde.analysis import figures, separation
+
+    figures.moving_average([], args.smooth)  # type: ignore[arg-type]  # checks --smooth first
     study = collect.load_study(args.sweep, finished_only=args.finished_only)
     rows = tables.results(study, args.metric, args.last, args.spread)
     text = {"results.md": tables.results_markdown(rows, args.spread, args.last),
@@ -91,6 +99,10 @@ def main(args: argparse.Namespace) -> int:
                      "pi.csv": tables.pi_csv(pi)})
     except ImportError as exc:  # the results table needs only numpy; IQM and PI rliable
         missing = f"IQM and PI left out: they need rliable ({exc}); pip install 'ovde[analysis]'"
+    sep = separation.separation(study, args.smooth)
+    if sep:  # only where a setting has two or more algorithms
+        text.update({"separation.md": separation.separation_markdown(sep),
+                     "separation.csv": separation.separation_csv(sep)})
     no_scipy = ""
     try:
         from ovde.analysis import survival
