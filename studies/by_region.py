@@ -9,9 +9,15 @@ env's noise region (noisy MuJoCo: ``env.unwrapped.noise.region_of``, region 0 th
 docs/envs.md; GridChaos: the quadrant), and evaluates the critics at each state and the
 policy's mean action tanh(mu_T(s)), the point where the explorers evaluate them: means of
 sigma_aleatoric, sigma_epistemic, Phi and m (``action_values``, Eqs. 11-13, 15), and the
-region's share of the states. Writes STUDY/by_region.md and STUDY/by_region.csv; the
-per-algorithm lines are means over its runs (per algorithm and grid setting where the sweep
-had a grid, as in ``studies/summarize.py``; one env per study). A pure function of the checkpoints.
+region's share of the states. For the algorithms that shift the behaviour mean (OVD and OAC
+explorers) it also evaluates the run's own explorer there and the critics at the behaviour
+mean tanh(mu_E(s)): the shift in policy stds, ``d_sigma_aleatoric`` = sigma_aleatoric at mu_E
+minus at mu_T (negative: the shift turns towards actions whose outcome the critics think less
+noisy), the share of states where it is negative (0.5: no preference), and
+``d_sigma_epistemic`` likewise (nan for algorithms without a shift). Writes
+STUDY/by_region.md and STUDY/by_region.csv; the per-algorithm lines are means over its runs
+(per algorithm and grid setting where the sweep had a grid, as in ``studies/summarize.py``;
+one env per study). A pure function of the checkpoints.
 """
 
 from __future__ import annotations
@@ -27,8 +33,16 @@ import torch
 
 from ovde.analysis.inspect import action_values, load_run, policy_mean_action
 from ovde.analysis.report import fmt_cell, group_means, markdown_table, setting_of
+from ovde.explorers import oac as oac_explorer
+from ovde.explorers import ovd as ovd_explorer
+from ovde.ovd_math import shift_in_std
+from ovde.registry import get_algorithm
 
-COLS = ("share", "sigma_aleatoric", "sigma_epistemic", "phi", "m")
+COLS = ("share", "sigma_aleatoric", "sigma_epistemic", "phi", "m", "shift_std",
+        "d_sigma_aleatoric", "share_d_aleatoric_negative", "d_sigma_epistemic")
+AT_MEAN = ("sigma_aleatoric", "sigma_epistemic", "phi", "m")
+"""The critics' values at the policy's mean action; the other columns (after share) come from
+the explorer's shift."""
 
 
 def regions_of(run, obs: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:  # type: ignore[no-untyped-def]
@@ -55,13 +69,33 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     obs_t = replay["obs"][:n].to(torch.float32)
     obs = obs_t.numpy().astype(np.float64)
     reg, names = regions_of(run, obs)
-    vals: dict[str, list[torch.Tensor]] = {k: [] for k in COLS[1:]}
+    explorer = get_algorithm(run.config.algo).explorer
+    shifts = explorer in ("ovd", "oac")
+    vals: dict[str, list[torch.Tensor]] = {k: [] for k in COLS[1:] if shifts or k in AT_MEAN}
+    gen = torch.Generator().manual_seed(0)
     for i in range(0, n, 4096):
         o = obs_t[i:i + 4096]
         a = policy_mean_action(run.actor, o)
-        out = action_values(run.critic, o, a, run.config.ovd, run.config.oac, run.z_noise())
-        for k in vals:
+        noise = run.z_noise()
+        out = action_values(run.critic, o, a, run.config.ovd, run.config.oac, noise)
+        for k in AT_MEAN:
             vals[k].append(out[k])
+        if not shifts:
+            continue
+        with torch.no_grad():
+            mean, std = run.actor(o)
+        if explorer == "ovd":
+            ex = ovd_explorer.behaviour_mean(o, mean, std, run.critic, run.config.ovd,
+                                             generator=gen)
+        else:
+            ex = oac_explorer.behaviour_mean(o, mean, std, run.critic, run.config.oac)
+        at_e = action_values(run.critic, o, torch.tanh(ex.mean.detach()), run.config.ovd,
+                             run.config.oac, noise)  # the same z-bar draws at both actions
+        d_al = at_e["sigma_aleatoric"] - out["sigma_aleatoric"]
+        vals["shift_std"].append(shift_in_std(ex.mean.detach() - mean, std).to(torch.float64))
+        vals["d_sigma_aleatoric"].append(d_al)
+        vals["share_d_aleatoric_negative"].append((d_al < 0).to(torch.float64))
+        vals["d_sigma_epistemic"].append(at_e["sigma_epistemic"] - out["sigma_epistemic"])
     cat = {k: torch.cat(v).numpy() for k, v in vals.items()}
     rows = []
     for r, name in names.items():
@@ -71,7 +105,7 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
                                   "env_steps": run.env_steps, "region": name,
                                   "states": int(mask.sum()), "share": float(mask.mean())}
         for k in COLS[1:]:
-            row[k] = float(cat[k][mask].mean()) if mask.any() else math.nan
+            row[k] = float(cat[k][mask].mean()) if k in cat and mask.any() else math.nan
         rows.append(row)
     return rows
 
@@ -82,7 +116,11 @@ def report_lines(rows: list[dict[str, object]]) -> list[str]:
     groups = group_means(rows, lambda r: (str(r["algo"]), str(r["region"])), COLS)
     lines = ["Per algorithm and noise region: means over its runs of the critics' values at "
              "the replay buffer's states and the policy's mean action, at each run's last "
-             "checkpoint (share: the region's fraction of those states). Made by "
+             "checkpoint (share: the region's fraction of those states), and for the "
+             "algorithms that shift the behaviour mean the shift in policy stds and what it "
+             "changes: d_sigma_* = sigma at tanh(mu_E) minus at tanh(mu_T), and the share of "
+             "states "
+             "where the shift lowers sigma_aleatoric. Made by "
              "`studies/by_region.py` from the runs' checkpoints.", "",
              *markdown_table(["algorithm", "region", "runs", *COLS],
                              [[algo, region, str(n), *cells]
