@@ -33,8 +33,6 @@ import torch
 
 from ovde.analysis.inspect import action_values, load_run, policy_mean_action
 from ovde.analysis.report import fmt_cell, group_means, markdown_table, setting_of
-from ovde.explorers import oac as oac_explorer
-from ovde.explorers import ovd as ovd_explorer
 from ovde.ovd_math import shift_in_std
 from ovde.registry import get_algorithm
 
@@ -72,7 +70,7 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     explorer = get_algorithm(run.config.algo).explorer
     shifts = explorer in ("ovd", "oac")
     vals: dict[str, list[torch.Tensor]] = {k: [] for k in COLS[1:] if shifts or k in AT_MEAN}
-    gen = torch.Generator().manual_seed(0)
+    ex_fn = run.explorer() if shifts else None
     for i in range(0, n, 4096):
         o = obs_t[i:i + 4096]
         a = policy_mean_action(run.actor, o)
@@ -84,11 +82,7 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
             continue
         with torch.no_grad():
             mean, std = run.actor(o)
-        if explorer == "ovd":
-            ex = ovd_explorer.behaviour_mean(o, mean, std, run.critic, run.config.ovd,
-                                             generator=gen)
-        else:
-            ex = oac_explorer.behaviour_mean(o, mean, std, run.critic, run.config.oac)
+        ex = ex_fn.behaviour_mean(o, mean, std, run.critic)
         at_e = action_values(run.critic, o, torch.tanh(ex.mean.detach()), run.config.ovd,
                              run.config.oac, noise)  # the same z-bar draws at both actions
         d_al = at_e["sigma_aleatoric"] - out["sigma_aleatoric"]

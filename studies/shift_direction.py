@@ -31,8 +31,6 @@ from pathlib import Path
 import torch
 
 from ovde.analysis.inspect import load_run
-from ovde.explorers import oac as oac_explorer
-from ovde.explorers import ovd as ovd_explorer
 from ovde.ovd_math import shift_in_std
 from ovde.registry import get_algorithm
 
@@ -56,18 +54,14 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     replay = run.state["replay"]
     n = int(replay["size"])
     obs_all = replay["obs"][:n].to(torch.float32)
-    gen = torch.Generator().manual_seed(0)
+    ex_fn = run.explorer()
     parts: dict[str, list[torch.Tensor]] = {"x": [], "shift_std": [], "towards": [],
                                             "d_distance": []}
     for i in range(0, n, 4096):
         obs = obs_all[i:i + 4096]
         with torch.no_grad():
             mean, std = run.actor(obs)
-        if explorer == "ovd":
-            out = ovd_explorer.behaviour_mean(obs, mean, std, run.critic, run.config.ovd,
-                                              generator=gen)
-        else:
-            out = oac_explorer.behaviour_mean(obs, mean, std, run.critic, run.config.oac)
+        out = ex_fn.behaviour_mean(obs, mean, std, run.critic)
         move_e = _move(torch.tanh(out.mean), env.max_move).to(torch.float64)
         move_t = _move(torch.tanh(mean), env.max_move).to(torch.float64)
         d = move_e - move_t

@@ -305,6 +305,28 @@ def test_real_run_files_kept_checkpoint_and_windows(runs):
     np.testing.assert_array_equal(early.visit_windows().total(), w.between(0, 200))
 
 
+def test_loaded_runs_explorer_is_the_runs_own(runs):
+    loaded = insp.load_run(runs / "sweep" / "ovde_g")
+    obs = torch.tensor([[-0.7, 0.0], [0.3, -0.4]])
+    with torch.no_grad():
+        mean, std = loaded.actor(obs)
+    ex = loaded.explorer()
+    # The checkpoint's explore stream: the same draws as the functional step given a
+    # generator in that state, so the same mu_E.
+    gen = torch.Generator().manual_seed(0)
+    gen.set_state(loaded.state["explorer"]["generator"])
+    want = ovd_explorer.behaviour_mean(obs, mean, std, loaded.critic, loaded.config.ovd,
+                                       generator=gen)
+    got = ex.behaviour_mean(obs, mean, std, loaded.critic)
+    torch.testing.assert_close(got.mean, want.mean)
+    assert not torch.equal(got.mean, mean)  # OVD shifts the mean
+    # dsac's explorer samples around the policy's own mean: no shift.
+    d = insp.load_run(runs / "sweep" / "dsac")
+    with torch.no_grad():
+        dm, dstd = d.actor(obs)
+    assert torch.equal(d.explorer().behaviour_mean(obs, dm, dstd, d.critic).mean, dm)
+
+
 def test_real_run_actions_equal_the_explorers_diagnostics(runs):
     loaded = insp.load_run(runs / "sweep" / "ovde_g")
     obs = torch.tensor([[-0.7, 0.0], [0.3, -0.4]])

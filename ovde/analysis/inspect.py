@@ -241,6 +241,23 @@ class LoadedRun:
     def z_noise(self, seed: int = 0) -> Tensor | None:
         return z_bar_noise(self.config.ovd.k_samples, seed)
 
+    def explorer(self) -> Any:
+        """The run's explorer, built through the registry as its Trainer built it, with the
+        checkpoint's explorer state (RND's networks; OVD's z-bar draws go on from the run's
+        explore stream where the checkpoint left it, so a given checkpoint always gives the
+        same draws). ``.behaviour_mean(obs, pre_tanh_mean, std, critic)`` gives mu_E. Built
+        eager (``ovd.compile`` off: compiling changes only the speed)."""
+        from ovde.registry import BuildContext, get_algorithm
+        from ovde.trainer import build_component
+
+        config = dataclasses.replace(self.config,
+                                     ovd=dataclasses.replace(self.config.ovd, compile=False))
+        ctx = BuildContext(config, self.obs_dim, self.act_dim, "cpu",
+                           torch.Generator().manual_seed(0))
+        ex = build_component("explorer", get_algorithm(config.algo).explorer, config, ctx)
+        ex.load_state_dict(self.state["explorer"])
+        return ex
+
     def visit_windows(self) -> VisitWindows:
         """The state visits recorded up to this checkpoint; ConfigError if the env has no
         2-D position (then the run kept none)."""
