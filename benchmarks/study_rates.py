@@ -10,7 +10,7 @@ Runs a short version of a study spec (its preset, settings and envs; seed 0 of e
 - ``warmup_s``: the wall time of the warm-up epochs (random actions, evaluations, no update);
 - ``run_s_at_budget``: warmup_s + first_epoch_s + (the spec's total_steps - the warm-up) /
   train_steps_per_s, the estimate of one full run; and the study's estimate, all its runs at
-  ``--workers`` at once: sum over its runs / workers.
+  ``--study-workers`` (default ``--workers``) at once: sum over its runs / workers.
 
     python benchmarks/study_rates.py --spec studies/noisy_ant.yaml --steps 3000 \
         --out benchmarks/results/study_rates_noisy_ant.json
@@ -58,6 +58,9 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=3000,
                    help="env steps after the warm-up per short run (default 3000)")
     p.add_argument("--workers", type=int, default=2, help="runs at once (default 2)")
+    p.add_argument("--study-workers", type=int, default=None,
+                   help="the workers of the study's estimate (default: --workers; e.g. 2 "
+                        "after measuring with --workers 1 beside one other run)")
     p.add_argument("--out", required=True, help="the JSON file to write")
     args = p.parse_args()
     data = lib.load_spec_file(args.spec)
@@ -96,7 +99,8 @@ def main() -> None:
         shutil.rmtree(tmp, ignore_errors=True)
     by_algo = {rid.split("__")[0]: r["run_s_at_budget"] for rid, r in runs.items()}
     fallback = statistics.mean(by_algo.values())  # algorithms left out of --algos
-    study_s = sum(by_algo.get(pl.algo, fallback) for pl in plans) / args.workers
+    study_workers = args.study_workers or args.workers
+    study_s = sum(by_algo.get(pl.algo, fallback) for pl in plans) / study_workers
     n_runs = len(plans)
     out = {"meta": {"command": "python " + " ".join(sys.argv), "spec": args.spec,
                     "steps_after_warmup": args.steps, "workers": args.workers,
@@ -106,11 +110,11 @@ def main() -> None:
                     "time": time.strftime("%Y-%m-%d %H:%M"), "sweep_wall_s": wall,
                     "loadavg_before": load0, "loadavg_after": load1},
            "runs": runs,
-           "study_runs": n_runs,
+           "study_runs": n_runs, "study_workers": study_workers,
            "study_s_estimate": study_s}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
-    print(f"the study ({n_runs} runs at {args.workers} at once): "
+    print(f"the study ({n_runs} runs at {study_workers} at once): "
           f"~{study_s / 3600:.1f} h; written {args.out}")
 
 
