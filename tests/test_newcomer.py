@@ -72,9 +72,10 @@ def test_table_without_rliable_prints_the_results_and_names_the_extra(study, tmp
     assert "IQM and PI left out: they need rliable" in cap.err
     assert "pip install 'ovde[analysis]'" in cap.err
     written = sorted(p.name for p in (tmp_path / "tables" / "study").iterdir())
-    # the survival tables (GridChaos reports the goal) need scipy only
+    # the separation tables need numpy only, the survival tables (GridChaos reports the
+    # goal) scipy only
     assert written == ["logrank.csv", "logrank.md", "results.csv", "results.md", "results.tex",
-                       "survival.csv", "survival.md"]
+                       "separation.csv", "separation.md", "survival.csv", "survival.md"]
     assert not (study / "tables").exists()  # the default: never into the study's directory
 
 
