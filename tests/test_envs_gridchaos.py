@@ -109,6 +109,32 @@ def test_same_seed_same_trajectory() -> None:
     assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
 
 
+def test_the_random_stream_does_not_depend_on_the_actions() -> None:
+    # Every episode draws its start and 2 normals per step whatever the actions (moving,
+    # standing still, stuck on a wall), so until an episode reaches the goal, runs of one seed
+    # see the same evaluation episodes whatever they learned (studies/eval_stream.py).
+    rng = np.random.default_rng(0)
+    states = []
+    for policy in ("still", "random", "wall"):
+        env = GridChaos()
+        env.reset(seed=11)
+        stuck_seen = False
+        for _ in range(3):  # episodes
+            env.reset()
+            done = False
+            while not done:
+                a = {"still": np.array([0.0, -1.0]), "random": rng.uniform(-1, 1, 2),
+                     "wall": np.array([0.5, 1.0])}[policy].astype(np.float32)  # wall: up
+                _, _, term, trunc, info = env.step(a)
+                assert not term
+                stuck_seen |= bool(info["stuck"])
+                done = trunc
+        if policy == "wall":
+            assert stuck_seen  # the stuck steps draw too
+        states.append(env.np_random.bit_generator.state)
+    assert states[0] == states[1] == states[2]
+
+
 def test_zero_noise_is_the_noiseless_map() -> None:
     # Preset E: x' = x + d cos(pi a0), y' = y + d sin(pi a0), d = max_move (a1 + 1) / 2.
     env = GridChaos(noise="E")
