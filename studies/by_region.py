@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ovde.analysis.inspect import action_values, load_run, policy_mean_action
+from ovde.analysis.inspect import action_values, checkpointed_runs, load_run, policy_mean_action
 from ovde.analysis.report import fmt_cell, group_means, markdown_table, setting_of
 from ovde.ovd_math import shift_in_std
 from ovde.registry import get_algorithm
@@ -128,8 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("study", type=Path)
     args = p.parse_args(argv)
-    runs = sorted(s.parent for s in args.study.rglob("summary.json")
-                  if (s.parent / "checkpoints" / "latest.json").exists())
+    runs = checkpointed_runs(args.study)
     if not runs:
         print(f"{args.study}: no finished runs with checkpoints", file=sys.stderr)
         return 2

@@ -38,16 +38,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ovde.analysis.inspect import load_run, policy_mean_action
+from ovde.analysis.inspect import checkpointed_runs, load_run, policy_mean_action
 from ovde.analysis.report import markdown_table
 from ovde.envs.state import env_state, restore_env_state
 from ovde.trainer import EVAL_SEED_OFFSET, make_env
-
-
-def finished_runs(study: Path) -> list[Path]:
-    """The study's runs (one sweep, or a folder of sweeps) with summary.json and checkpoints."""
-    dirs = sorted({*study.glob("runs/*"), *study.glob("*/runs/*")})
-    return [d for d in dirs if (d / "summary.json").is_file() and (d / "checkpoints").is_dir()]
 
 
 def eval_success_epochs(run_dir: Path) -> list[int]:
@@ -116,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
                         "of a run with an evaluation success)")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    runs = finished_runs(args.study)
+    runs = checkpointed_runs(args.study)
     if not runs:
         raise SystemExit(f"{args.study}: no finished run with checkpoints")
     loaded = [load_run(d) for d in runs]

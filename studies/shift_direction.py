@@ -30,7 +30,7 @@ from pathlib import Path
 
 import torch
 
-from ovde.analysis.inspect import load_run
+from ovde.analysis.inspect import checkpointed_runs, load_run
 from ovde.ovd_math import shift_in_std
 from ovde.registry import get_algorithm
 
@@ -100,8 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("study", type=Path)
     args = p.parse_args(argv)
-    runs = sorted(s.parent for s in args.study.rglob("runs/*/summary.json")  # nested sweeps too
-                  if (s.parent / "checkpoints" / "latest.json").exists())
+    runs = checkpointed_runs(args.study)
     rows = [r for run in runs for r in run_rows(run)]
     if not rows:
         print(f"{args.study}: no finished OVD/OAC runs with checkpoints", file=sys.stderr)

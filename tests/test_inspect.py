@@ -249,6 +249,28 @@ def test_kept_checkpoints_are_never_deleted(tmp_path):
         find_checkpoint(folder, 200)
 
 
+def test_checkpointed_runs_are_the_finished_runs_with_a_checkpoint(tmp_path):
+    def run(path, summary=True, checkpoint=True):
+        path.mkdir(parents=True)
+        if summary:
+            (path / "summary.json").write_text("{}")
+        if checkpoint:
+            save_checkpoint(path / "checkpoints", {"x": torch.arange(1)}, 100)
+        return path
+
+    study = tmp_path / "study"
+    flat = run(study / "runs" / "b")  # one sweep
+    nested = run(study / "main" / "runs" / "a")  # a folder of sweeps
+    run(study / "runs" / "unfinished", summary=False)
+    run(study / "runs" / "committed_copy", checkpoint=False)  # summary, no checkpoints
+    (study / "runs" / "no_manifest" / "checkpoints").mkdir(parents=True)
+    (study / "runs" / "no_manifest" / "summary.json").write_text("{}")
+    run(study / "figures" / "b")  # not below a runs/ folder: not a run
+    assert insp.checkpointed_runs(study) == sorted([flat, nested])
+    assert insp.checkpointed_runs(study / "main") == [nested]
+    assert insp.checkpointed_runs(tmp_path / "missing") == []
+
+
 def test_keep_checkpoints_must_be_epoch_ends():
     with pytest.raises(ConfigError, match=re.escape("keep_checkpoints=[150]: each step must "
                                                     "be in 1..total_steps (400)")):

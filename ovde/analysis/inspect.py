@@ -293,6 +293,19 @@ def load_run(run_dir: str | Path, checkpoint: int | None = None) -> LoadedRun:
                      learner, env, state)
 
 
+def checkpointed_runs(study: str | Path) -> list[Path]:
+    """The finished runs below ``study`` that still have a checkpoint, sorted: every
+    ``.../runs/<name>/`` with a ``summary.json`` and a ``checkpoints/latest.json`` manifest.
+    ``study`` is one sweep directory or a folder of sweeps (at any depth); a run's checkpoints
+    stay on the machine that ran it (they are never committed), so a study's committed copy
+    has none. The study scripts that read checkpoints (``studies/by_region.py``,
+    ``studies/shift_direction.py``, ``studies/eval_stream.py``) find their runs with this."""
+    from ovde.checkpoint import MANIFEST
+
+    return sorted(s.parent for s in Path(study).rglob("runs/*/summary.json")
+                  if (s.parent / "checkpoints" / MANIFEST).is_file())
+
+
 def default_state(run: LoadedRun) -> np.ndarray:
     """The state the ``actions`` figure uses without ``--state``: on GridChaos the centre of
     the start rectangle (``(start_low + start_high) / 2``, (-0.7, 0.0) by default); on any
