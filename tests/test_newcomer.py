@@ -15,7 +15,7 @@ from helpers import one_error_line
 import ovde
 from ovde.cli import build_parser, main
 from ovde.config import ConfigError
-from ovde.estimate import Rates, estimate_seconds, format_duration
+from ovde.estimate import Rates, busy_note, estimate_seconds, format_duration, measure
 
 TINY = dict(env_id="ovde/GridChaos-v0", total_steps=200, steps_per_epoch=100,
             learning_starts=50, batch_size=16, buffer_size=500, hidden_sizes=(8, 8),
@@ -107,6 +107,28 @@ def test_estimate_arithmetic():
     assert estimate_seconds(cfg, Rates(0.001, 0.01, 0.5)) == pytest.approx(0.2 + 8.0 + 10.0)
     assert [format_duration(s) for s in (42, 1000, 3 * 3600, 5 * 86400)] == \
         ["42 s", "17 min", "3.0 h", "5.0 days"]
+
+
+def test_busy_note_scales_the_estimate_to_a_core_per_run():
+    idle = [Rates(0.001, 0.01, 0.5, cpu_share=0.9), Rates(0.001, 0.01, 0.5, cpu_share=1.7)]
+    assert busy_note(idle, [100.0, 200.0], workers=2) is None  # every probe had its core
+    starved = [Rates(0.001, 0.01, 0.5, cpu_share=0.1), Rates(0.001, 0.01, 0.5, cpu_share=0.3)]
+    # 100 s x 0.1 + 200 s x 0.3 = 70 s one run at a time, 35 s over 2 workers
+    note = busy_note(starved, [100.0, 200.0], workers=2, load=3.5, cores=2)
+    assert note == ("note: the timing probes had as little as 10% of a core: this machine is "
+                    "busy (load 3.5 on 2 cores), so the times above are too long; with a core "
+                    "per run they come to ~70 s one run at a time, ~35 s over 2 workers")
+    # a share above 1 (several threads) never scales a run's time up
+    assert "~55 s one run" in busy_note(
+        [Rates(0, 0, 0, cpu_share=0.1), Rates(0, 0, 0, cpu_share=3.0)], [50.0, 50.0])
+
+
+def test_the_probe_measures_its_share_of_a_core():
+    cfg = ovde.Config(algo="dsac", hidden_sizes=(8, 8), batch_size=16, eval_episodes=1,
+                      torch_threads=1)
+    rates = measure(cfg)
+    assert 0.0 < rates.cpu_share < 1.5  # one thread: at most about one core's CPU time
+    assert rates.learn_step_s > rates.warm_step_s > 0.0
 
 
 def test_sweep_dry_run_prints_runs_steps_and_time(tmp_path, capsys):

@@ -8,6 +8,7 @@ inside ``main``, so ``ovde --help`` stays fast.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 
@@ -120,12 +121,13 @@ def main(args: argparse.Namespace) -> int:
         print(f"repaired: {lib.summarize(result)}")
         return 0
     if args.dry_run:
-        from ovde.estimate import estimate_runs, format_duration
+        from ovde.estimate import busy_note, estimate_seconds, format_duration, probe_rates
 
         path, plans, old = lib.prepare(args.sweep_dir, spec)
-        secs = estimate_runs([p.config for p in plans], lambda i, n: i or print(
+        rates = probe_rates([p.config for p in plans], lambda i, n: i or print(
             f"ovde: timing {n} configuration(s) on this machine, a second or two each",
             file=sys.stderr))
+        secs = [estimate_seconds(p.config, r) for p, r in zip(plans, rates, strict=True)]
         for plan, s in zip(plans, secs, strict=True):
             print(f"{plan.run_id}  ({plan.config.total_steps} steps, ~{format_duration(s)})")
         state = "new" if old is None else "existing, same spec"
@@ -137,6 +139,10 @@ def main(args: argparse.Namespace) -> int:
               f"run at a time; {n} workers share the cores: between ~"
               f"{format_duration(sum(secs) / n)} and ~{format_duration(sum(secs))}, plus "
               "start-up")
+        note = busy_note(rates, secs, n, load=os.getloadavg()[0] if hasattr(os, "getloadavg")
+                         else None, cores=os.cpu_count())
+        if note:
+            print(note)
         return 0
     try:
         result = lib.run_sweep(args.sweep_dir, spec, backend=args.backend,
