@@ -51,6 +51,22 @@ int >= 0 and refuse negatives; ``torch.Generator.manual_seed`` takes < 2**64; nu
 _DEVICE = re.compile(r"cpu|cuda(:[0-9]+)?")
 
 
+KEYS_BEFORE_OPTIONS: dict[str, Any] = {
+    "ovd.var_floor": "absolute",
+    "ovd.k_form": "eq15",
+    "ovd.step": "gradient",
+    "ovd.trust_radius": 0.5,
+    "update_path": "eager",
+}
+"""Options added after ovde 0.1 (flattened keys), each with the value that gives the code's
+behaviour before the option existed: a run's recorded config (config.yaml, a checkpoint)
+that lacks the key was written then and ran with that value. The variance floor was absolute
+and m sat inside the K-sample average (docs/explorers.md, "Scale"); the step was the gradient
+step (its trust radius unused) and the update the eager one. ``var_floor`` and ``k_form``
+differ from today's defaults; the others equal them. Read by ``ovde.trainer.checkpoint_config``
+(a resumed run goes on as it ran) and ``ovde.analysis.collect.read_config`` (an old run is
+grouped with the runs that ran as it did)."""
+
 @dataclass(frozen=True)
 class OVDConfig:
     """OVD-Explorer (Algorithm 1, Eqs. 10-17)."""

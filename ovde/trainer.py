@@ -25,7 +25,7 @@ import torch
 from torch import Tensor
 
 from ovde.callbacks import Callback, CallbackList, Evaluation, Step
-from ovde.config import Config, ConfigError, nested_sections, section_from_dict
+from ovde.config import KEYS_BEFORE_OPTIONS, Config, ConfigError, nested_sections, section_from_dict
 from ovde.envs.state import env_state, restore_env_state
 from ovde.errors import one_line
 from ovde.explorers.base import ExploreOutput
@@ -464,10 +464,12 @@ class Trainer:
         self.eval_env.close()
 
 
-OVD_KEYS_BEFORE_SCALE_FREE = {"var_floor": "absolute", "k_form": "eq15"}
+OVD_KEYS_BEFORE_SCALE_FREE = {k.removeprefix("ovd."): v for k, v in KEYS_BEFORE_OPTIONS.items()
+                              if k in ("ovd.var_floor", "ovd.k_form")}
 """What a checkpoint's ``ovd`` section means where it lacks these keys: it was written before
 they existed, when the variance floor was absolute and m sat inside the K-sample average
-(docs/explorers.md, "Scale"), so a resumed run goes on as it ran."""
+(docs/explorers.md, "Scale"), so a resumed run goes on as it ran (``KEYS_BEFORE_OPTIONS``; the
+other options there have those values as their defaults)."""
 
 
 def checkpoint_config(state: dict[str, Any]) -> Config:

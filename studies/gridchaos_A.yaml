@@ -11,6 +11,9 @@ envs:
 seeds: 0-4
 budget: 40000
 set:  # the reading and ovde 0.1's variance floor, as this study ran (docs/reproduction.md, "Which reading")
+# Seeds 0-1 ran on ovde 0.1's code, with m inside the K-sample average (ovd.k_form eq15,
+# which it predates); seeds 2-4 ran later with the default eq17, so the tables label
+# ovde_g and ovde_q by k_form (docs/reproduction.md, "Study 4, row A").
   ovd.ovd_gradient: paper
   ovd.var_floor: absolute
   ovd.var_eps: 1.0e-6

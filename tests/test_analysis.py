@@ -183,6 +183,37 @@ def test_variant_key_that_does_not_apply_still_separates_runs(tmp_path):
                            "ovde_g [ovd_gradient=paper]", "ovde_g [ovd_gradient=pdf]"]
 
 
+def test_a_config_older_than_an_option_reads_as_the_value_it_ran_with(tmp_path):
+    """Row A's seeds 0-1 (ovde 0.1's configs: no var_floor, k_form, step, trust_radius or
+    update_path) beside seeds 2-4 written later: dsac, which none of those keys change, is one
+    group of 3 seeds; ovde_g's old runs ran m inside the K-sample average (k_form "eq15"),
+    the new one as Eq. 17 prints it, so they stay apart, labelled by what they ran."""
+    import yaml
+
+    from ovde.config import KEYS_BEFORE_OPTIONS
+
+    root = tmp_path / "s"
+    new = {"ovd.var_floor": "absolute", "ovd.k_form": "eq17"}
+    for algo in ("dsac", "ovde_g"):
+        for seed in (0, 1):
+            path = write_run(root / f"{algo}{seed}", [1.0], algo=algo, seed=seed)
+            cfg = yaml.safe_load((path / "config.yaml").read_text())
+            del cfg["update_path"]
+            for key in ("var_floor", "k_form", "step", "trust_radius"):
+                del cfg["ovd"][key]
+            (path / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
+        write_run(root / f"{algo}2", [2.0], algo=algo, seed=2, **new)
+    old = collect.read_config(root / "dsac0" / "config.yaml")
+    assert {k: old[k] for k in KEYS_BEFORE_OPTIONS} == {
+        "ovd.var_floor": "absolute", "ovd.k_form": "eq15", "ovd.step": "gradient",
+        "ovd.trust_radius": 0.5, "update_path": "eager"}
+    study = collect.load_study(root)
+    assert study.setting_keys == ("env_id",)
+    (algos,) = study.groups().values()
+    assert {a: [r.seed for r in runs] for a, runs in algos.items()} == {
+        "dsac": [0, 1, 2], "ovde_g [k_form=eq15]": [0, 1], "ovde_g [k_form=eq17]": [2]}
+
+
 def test_duplicate_run_is_an_error(tmp_path, capsys):
     write_run(tmp_path / "s" / "a", [1.0])
     write_run(tmp_path / "s" / "b", [1.0])

@@ -95,7 +95,9 @@ class Study:
     skipped: tuple[Path, ...] = field(default=())
     """Run directories without a finished epoch (metrics.csv has only its header)."""
     varies_within: frozenset[tuple[str, str]] = field(default=frozenset())
-    """(algo, variant key) pairs whose key takes several values among that algo's runs."""
+    """(algo, variant key) pairs whose key takes several values among that algo's runs of one
+    seed (a grid over the key that also ran the algorithm once per value); across seeds only
+    (runs written by different versions) a key that does not apply labels nothing."""
     notes: tuple[str, ...] = field(default=())
     """One line each about a run that is unfinished or whose summary.json is damaged (the
     commands print them on stderr)."""
@@ -107,8 +109,9 @@ class Study:
     def algorithm_of(self, run: Run, exclude: Iterable[str] = ()) -> str:
         """``algo`` plus the variant keys that apply to it (``ovd.*`` only for algorithms
         with the OVD explorer, ``oac.*`` for OAC, ``rnd.*`` for RND), and those that do not
-        apply but still differ among its runs (a grid over ``ovd.ovd_gradient`` that also
-        ran dsac twice per seed: ``dsac [ovd_gradient=pdf]``, so no two runs merge)."""
+        apply but still differ among its runs of one seed (a grid over ``ovd.ovd_gradient``
+        that also ran dsac twice per seed: ``dsac [ovd_gradient=pdf]``, so no two runs
+        merge)."""
         ex = set(exclude)
         extra = [f"{short_key(k)}={format_value(run.config.get(k))}"
                  for k in self.variant_keys
@@ -226,9 +229,10 @@ def find_run_dirs(root: str | Path) -> list[Path]:
 
 
 def read_config(path: Path) -> dict[str, Any]:
-    """A run's config.yaml, flattened; ConfigError naming the file if it is not a mapping
-    with ``algo`` and ``env_id``."""
-    from ovde.config import read_yaml_file
+    """A run's config.yaml, flattened, with the keys it predates read as
+    ``ovde.config.KEYS_BEFORE_OPTIONS`` (the values it ran with); ConfigError naming the file
+    if it is not a mapping with ``algo`` and ``env_id``."""
+    from ovde.config import KEYS_BEFORE_OPTIONS, read_yaml_file
 
     data = read_yaml_file(path, str(path))
     if not isinstance(data, dict):
@@ -236,7 +240,10 @@ def read_config(path: Path) -> dict[str, Any]:
     for key in ("algo", "env_id"):
         if key not in data:
             raise ConfigError(f"{path}: no {key!r} setting")
-    return flatten(data, hashable=True)
+    flat = flatten(data, hashable=True)
+    for key, value in KEYS_BEFORE_OPTIONS.items():
+        flat.setdefault(key, value)
+    return flat
 
 
 class DamagedSummary(ConfigError):
@@ -371,9 +378,10 @@ def describe(runs: Sequence[Run], skipped: Sequence[Path] = ()) -> Study:
         else:
             variant.append(k)
     setting.sort(key=lambda k: (k != "env_id", not k.startswith("env_kwargs."), k))
-    within = frozenset(
-        (algo, k) for algo in {r.algo for r in runs} for k in variant
-        if len({_hashable(r.config.get(k)) for r in runs if r.algo == algo}) > 1)
+    within = frozenset(  # varies among one algorithm's runs of one seed (a grid point each)
+        (r.algo, k) for r in runs for k in variant
+        if len({_hashable(q.config.get(k)) for q in runs
+                if q.algo == r.algo and q.seed == r.seed}) > 1)
     return Study(tuple(runs), tuple(setting), tuple(variant), tuple(skipped), within)
 
 
