@@ -8,7 +8,6 @@ inside ``main``, so ``ovde --help`` stays fast.
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 
@@ -121,6 +120,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"repaired: {lib.summarize(result)}")
         return 0
     if args.dry_run:
+        import os
+
         from ovde.estimate import busy_note, estimate_seconds, format_duration, probe_rates
 
         path, plans, old = lib.prepare(args.sweep_dir, spec)
