@@ -100,15 +100,6 @@ def estimate_seconds(config: Config, rates: Rates) -> float:
             + epochs * config.eval_episodes * rates.eval_episode_s)
 
 
-def estimate_runs(configs: Iterable[Config],
-                  on_probe: Callable[[int, int], Any] | None = None) -> list[float]:
-    """``estimate_seconds`` of each config, measuring each distinct speed shape once;
-    ``on_probe(i, n)`` is called before the i-th of n probes."""
-    configs = list(configs)
-    return [estimate_seconds(c, r) for c, r in zip(configs, probe_rates(configs, on_probe),
-                                                   strict=True)]
-
-
 def probe_rates(configs: Iterable[Config],
                 on_probe: Callable[[int, int], Any] | None = None) -> list[Rates]:
     """The measured ``Rates`` of each config, measuring each distinct speed shape once;
