@@ -50,7 +50,8 @@ def regions_of(run, obs: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:  # ty
     if noise is not None and hasattr(noise, "region_of"):
         idx = obs[:, noise.region_index] >= noise.region_threshold
         var = list(noise.noise_var)
-        return idx.astype(int), {0: f"region 0 (var {var[0]:g})", 1: f"region 1 (var {var[1]:g})"}
+        off = ", noise off" if noise.noise_prob == 0.0 else ""  # a control: the regions, no gusts
+        return idx.astype(int), {r: f"region {r} (var {var[r]:g}{off})" for r in (0, 1)}
     from ovde.envs.grid_chaos import GridChaos, quadrant_of
 
     if isinstance(env, GridChaos):  # the observation is the position (x, y)
