@@ -9,7 +9,9 @@ env's noise region (noisy MuJoCo: ``env.unwrapped.noise.region_of``, region 0 th
 docs/envs.md; GridChaos: the quadrant), and evaluates the critics at each state and the
 policy's mean action tanh(mu_T(s)), the point where the explorers evaluate them: means of
 sigma_aleatoric, sigma_epistemic, Phi and m (``action_values``, Eqs. 11-13, 15), and the
-region's share of the states. For the algorithms that shift the behaviour mean (OVD and OAC
+region's share of the states and its mean stay (consecutive steps of one episode in it,
+``region_stays``: a stay much shorter than the return's horizon 1 / (1 - gamma) mixes the
+regions' noise into every return). For the algorithms that shift the behaviour mean (OVD and OAC
 explorers) it also evaluates the run's own explorer there and the critics at the behaviour
 mean tanh(mu_E(s)): the shift in policy stds, ``d_sigma_aleatoric`` = sigma_aleatoric at mu_E
 minus at mu_T (negative: the shift turns towards actions whose outcome the critics think less
@@ -31,16 +33,23 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ovde.analysis.inspect import action_values, checkpointed_runs, load_run, policy_mean_action
+from ovde.analysis.inspect import (
+    action_values,
+    checkpointed_runs,
+    load_run,
+    policy_mean_action,
+    region_stays,
+    replay_in_time_order,
+)
 from ovde.analysis.report import fmt_cell, group_means, markdown_table, setting_of
 from ovde.ovd_math import shift_in_std
 from ovde.registry import get_algorithm
 
-COLS = ("share", "sigma_aleatoric", "sigma_epistemic", "phi", "m", "shift_std",
+COLS = ("share", "stay", "sigma_aleatoric", "sigma_epistemic", "phi", "m", "shift_std",
         "d_sigma_aleatoric", "share_d_aleatoric_negative", "d_sigma_epistemic")
 AT_MEAN = ("sigma_aleatoric", "sigma_epistemic", "phi", "m")
 """The critics' values at the policy's mean action; the other columns (after share) come from
-the explorer's shift."""
+the explorer's shift; ``stay`` is the buffer's mean stay in the region, in steps."""
 
 
 def regions_of(run, obs: np.ndarray) -> tuple[np.ndarray, dict[int, str]]:  # type: ignore[no-untyped-def]
@@ -70,7 +79,9 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     reg, names = regions_of(run, obs)
     explorer = get_algorithm(run.config.algo).explorer
     shifts = explorer in ("ovd", "oac")
-    vals: dict[str, list[torch.Tensor]] = {k: [] for k in COLS[1:] if shifts or k in AT_MEAN}
+    timed = replay_in_time_order(replay)
+    stays = region_stays(regions_of(run, timed["obs"])[0], timed["episode_end"], list(names))
+    vals: dict[str, list[torch.Tensor]] = {k: [] for k in COLS[2:] if shifts or k in AT_MEAN}
     ex_fn = run.explorer() if shifts else None
     for i in range(0, n, 4096):
         o = obs_t[i:i + 4096]
@@ -98,8 +109,9 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
         row: dict[str, object] = {"algo": setting_of(run_dir, run.config.algo),
                                   "seed": run.config.seed,
                                   "env_steps": run.env_steps, "region": name,
-                                  "states": int(mask.sum()), "share": float(mask.mean())}
-        for k in COLS[1:]:
+                                  "states": int(mask.sum()), "share": float(mask.mean()),
+                                  "stay": stays[r]}
+        for k in COLS[2:]:
             row[k] = float(cat[k][mask].mean()) if k in cat and mask.any() else math.nan
         rows.append(row)
     return rows
@@ -111,7 +123,8 @@ def report_lines(rows: list[dict[str, object]]) -> list[str]:
     groups = group_means(rows, lambda r: (str(r["algo"]), str(r["region"])), COLS)
     lines = ["Per algorithm and noise region: means over its runs of the critics' values at "
              "the replay buffer's states and the policy's mean action, at each run's last "
-             "checkpoint (share: the region's fraction of those states), and for the "
+             "checkpoint (share: the region's fraction of those states; stay: the mean "
+             "number of consecutive steps of an episode spent in the region), and for the "
              "algorithms that shift the behaviour mean the shift in policy stds and what it "
              "changes: d_sigma_* = sigma at tanh(mu_E) minus at tanh(mu_T), and the share of "
              "states "

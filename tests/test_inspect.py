@@ -271,6 +271,34 @@ def test_checkpointed_runs_are_the_finished_runs_with_a_checkpoint(tmp_path):
     assert insp.checkpointed_runs(tmp_path / "missing") == []
 
 
+def test_region_stays_by_hand():
+    # regions 0 0 1 | 1 1 0 1 1 (an episode ends after step 2): stays of region 0: [0 0], [0];
+    # region 1: [1], [1 1] (not merged with the [1] before the episode end), [1 1]
+    region = np.array([0, 0, 1, 1, 1, 0, 1, 1])
+    end = np.array([0, 0, 1, 0, 0, 0, 0, 1], dtype=bool)
+    assert insp.region_stays(region, end, (0, 1, 2)) == pytest.approx(
+        {0: 1.5, 1: 5 / 3, 2: math.nan}, nan_ok=True)
+    assert insp.region_stays(region, np.zeros(8, dtype=bool), (0, 1)) == {0: 1.5, 1: 2.5}
+    with pytest.raises(ValueError, match="same"):
+        insp.region_stays(region, end[:-1], (0, 1))
+
+
+def test_replay_in_time_order_starts_a_full_buffer_at_its_write_position():
+    # a full buffer of 4 written 6 times: slots hold steps 4 5 2 3, pos 2; episodes: steps 2-3
+    # (terminated at 3), 4-5 (the newest step counts as an end)
+    obs = torch.tensor([[4.0], [5.0], [2.0], [3.0]])
+    replay = {"obs": obs, "next_obs": obs + 1, "action": torch.zeros(4, 1),
+              "reward": torch.arange(4.0), "terminated": torch.tensor([0.0, 0.0, 0.0, 1.0]),
+              "size": 4, "pos": 2}
+    out = insp.replay_in_time_order(replay)
+    assert out["obs"][:, 0].tolist() == [2.0, 3.0, 4.0, 5.0]
+    assert out["reward"].tolist() == [2.0, 3.0, 0.0, 1.0]
+    assert out["episode_end"].tolist() == [False, True, False, True]
+    replay["next_obs"] = torch.tensor([[9.0], [6.0], [3.0], [4.0]])  # a reset between 4 and 5
+    replay["terminated"] = torch.zeros(4)
+    assert insp.replay_in_time_order(replay)["episode_end"].tolist() == [False, False, True, True]
+
+
 def test_keep_checkpoints_must_be_epoch_ends():
     with pytest.raises(ConfigError, match=re.escape("keep_checkpoints=[150]: each step must "
                                                     "be in 1..total_steps (400)")):

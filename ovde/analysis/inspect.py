@@ -306,6 +306,49 @@ def checkpointed_runs(study: str | Path) -> list[Path]:
                   if (s.parent / "checkpoints" / MANIFEST).is_file())
 
 
+def replay_in_time_order(replay: dict[str, Any]) -> dict[str, np.ndarray]:
+    """A checkpoint's replay buffer (``state["replay"]``) as numpy arrays in the order the steps
+    were taken, oldest first (a full buffer starts at its write position ``pos``), with
+    ``episode_end``: True where a step is its episode's last. That is where it terminated or
+    where the next stored step does not start from its ``next_obs`` (a time-limit reset); the
+    newest step counts as an end."""
+    n = int(replay["size"])
+    start = int(replay["pos"]) if n == replay["obs"].shape[0] else 0
+    order = (start + np.arange(n)) % n
+    out = {k: replay[k][:n].to(torch.float64).numpy()[order]
+           for k in ("obs", "action", "reward", "next_obs", "terminated")}
+    end = out["terminated"] > 0.5
+    if n > 1:
+        end[:-1] |= np.any(out["next_obs"][:-1] != out["obs"][1:], axis=1)
+    end[-1:] = True
+    out["episode_end"] = end
+    return out
+
+
+def region_stays(region: np.ndarray, episode_end: np.ndarray, regions: Sequence[int]
+                 ) -> dict[int, float]:
+    """Mean length, in steps, of a stay in each region: a maximal run of consecutive steps of
+    one episode in that region (``region``: per step in time order, shape (T,); ``episode_end``:
+    (T,), True at each episode's last step). NaN for a region never entered. How long a
+    region holds says whether its noise can show in the return distribution. A return
+    discounted by gamma sums about 1 / (1 - gamma) steps, and a stay much shorter than that
+    mixes the regions' noise into every state's return."""
+    region = np.asarray(region)
+    episode_end = np.asarray(episode_end, dtype=bool)
+    if region.shape != episode_end.shape or region.ndim != 1:
+        raise ValueError(f"region {region.shape} and episode_end {episode_end.shape} must be "
+                         "the same (T,)")
+    if region.size == 0:
+        return {int(r): math.nan for r in regions}
+    new_stay = np.ones(region.shape, dtype=bool)
+    new_stay[1:] = (region[1:] != region[:-1]) | episode_end[:-1]
+    starts = np.flatnonzero(new_stay)
+    lengths = np.diff(np.append(starts, region.size))
+    which = region[starts]
+    return {int(r): float(lengths[which == r].mean()) if np.any(which == r) else math.nan
+            for r in regions}
+
+
 def default_state(run: LoadedRun) -> np.ndarray:
     """The state the ``actions`` figure uses without ``--state``: on GridChaos the centre of
     the start rectangle (``(start_low + start_high) / 2``, (-0.7, 0.0) by default); on any
