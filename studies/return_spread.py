@@ -66,6 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rollouts", type=int, default=16)
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--gap", type=int, default=5)
+    p.add_argument("--min-step", type=int, default=10,
+                   help="no snapshot before this step of an episode")
+    p.add_argument("--episodes", type=int, default=200,
+                   help="at most this many episodes to find the snapshots in")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--var", type=float, action="append", default=[],
                    help="also run with this variance everywhere (repeatable)")
@@ -87,12 +91,12 @@ def main(argv: list[str] | None = None) -> int:
     env = gym.make(cfg.env_id, **long)
     snaps: dict[int, list[tuple[dict[str, object], np.ndarray]]] = {0: [], 1: []}
     episode = 0
-    while min(len(v) for v in snaps.values()) < args.per_region and episode < 200:
+    while min(len(v) for v in snaps.values()) < args.per_region and episode < args.episodes:
         obs, _ = env.reset(seed=args.seed + episode)
         last = -args.gap
         for t in range(1000):
             r = int(obs[noise.region_index] >= noise.region_threshold)
-            if t - last >= args.gap and t >= 10 and len(snaps[r]) < args.per_region:
+            if t - last >= args.gap and t >= args.min_step and len(snaps[r]) < args.per_region:
                 snaps[r].append((env.unwrapped.get_state(), obs.copy()))
                 last = t
             obs, _, term, trunc, _ = env.step(act(obs[None])[0])
@@ -100,7 +104,9 @@ def main(argv: list[str] | None = None) -> int:
                 break
         episode += 1
     if min(len(v) for v in snaps.values()) < args.per_region:
-        print(f"found only {[len(v) for v in snaps.values()]} snapshots", file=sys.stderr)
+        print(f"found only {[len(v) for v in snaps.values()]} snapshots of regions 0, 1 in "
+              f"{episode} episodes (try --min-step, --gap, --episodes, --per-region)",
+              file=sys.stderr)
         return 2
 
     envs = {c: [gym.make(cfg.env_id, **{**long, **kw}) for _ in range(args.rollouts)]
