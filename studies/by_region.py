@@ -18,8 +18,8 @@ minus at mu_T (negative: the shift turns towards actions whose outcome the criti
 noisy), the share of states where it is negative (0.5: no preference), and
 ``d_sigma_epistemic`` likewise (nan for algorithms without a shift). Writes
 STUDY/by_region.md and STUDY/by_region.csv; the per-algorithm lines are means over its runs
-(per algorithm and grid setting where the sweep had a grid, as in ``studies/summarize.py``;
-one env per study). A pure function of the checkpoints.
+(per algorithm and grid setting where the sweep had a grid, as in ``studies/summarize.py``,
+and per env where the study has several). A pure function of the checkpoints.
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
     for r, name in names.items():
         mask = reg == r
         row: dict[str, object] = {"algo": setting_of(run_dir, run.config.algo),
-                                  "seed": run.config.seed,
+                                  "env": run.config.env_id, "seed": run.config.seed,
                                   "env_steps": run.env_steps, "region": name,
                                   "states": int(mask.sum()), "share": float(mask.mean()),
                                   "stay": stays[r]}
@@ -119,8 +119,10 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
 
 def report_lines(rows: list[dict[str, object]]) -> list[str]:
     """by_region.md's lines: the per-algorithm-and-region means, then every run's rows."""
-    cols = ["algo", "seed", "env_steps", "region", "states", *COLS]
-    groups = group_means(rows, lambda r: (str(r["algo"]), str(r["region"])), COLS)
+    cols = ["algo", "env", "seed", "env_steps", "region", "states", *COLS]
+    several = len({r["env"] for r in rows}) > 1  # a probe over tasks: one line per algo and env
+    groups = group_means(rows, lambda r: (f"{r['algo']} on {r['env']}" if several
+                                          else str(r["algo"]), str(r["region"])), COLS)
     lines = ["Per algorithm and noise region: means over its runs of the critics' values at "
              "the replay buffer's states and the policy's mean action, at each run's last "
              "checkpoint (share: the region's fraction of those states; stay: the mean "
@@ -147,14 +149,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.study}: no finished runs with checkpoints", file=sys.stderr)
         return 2
     rows = [row for r in runs for row in run_rows(r)]
-    cols = ["algo", "seed", "env_steps", "region", "states", *COLS]
+    cols = ["algo", "env", "seed", "env_steps", "region", "states", *COLS]
     with (args.study / "by_region.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()
         w.writerows(rows)
     lines = report_lines(rows)
     (args.study / "by_region.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines[:4 + len({(r["algo"], r["region"]) for r in rows})]))
+    print("\n".join(lines[:lines.index("Per run:") - 1]))
     return 0
 
 

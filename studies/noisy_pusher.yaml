@@ -1,0 +1,26 @@
+description: >-
+  Noisy MuJoCo, study 3, first task (docs/reproduction.md, "Noisy MuJoCo where the paper
+  claims gains"): Table 3's N-Pusher row, the paper-noisy-mujoco preset (horizon 100, the
+  reference loop, 10,000 warm-up steps then 1250 training epochs of 100 steps, 135,000
+  steps), DSAC, DOAC, OVDE_G and OVDE_Q with the presets' reading of the OVD step, seeds 0-4,
+  as studies/noisy_ant.yaml. Why Pusher first: in the probe (studies/noisy_spread_probe.yaml)
+  it is the only task where our noise makes the true return heteroscedastic across the
+  regions. From states of the noisy region the return's std is 2.2 times that from the calm
+  one, and the noisy region holds for whole episodes. On N-Ant and N-HalfCheetah the noise's
+  size does not reach the return's spread at all. So this is where OVDE's principle has a
+  signal to act on. The paper (2500 epochs): OVDE_G -23.41 against DSAC -25.31 (Table 3).
+  Predictions. H1 (the paper's claim, and the principle at work): OVDE_G above DSAC,
+  P(OVDE_G > DSAC) with its interval above 0.5, and by_region.py showing the critics'
+  sigma_aleatoric higher in region 0 and OVDE_G's shift lowering it at well over half the
+  states by a visible fraction of it. H0: P(OVDE_G > DSAC)'s interval contains 0.5. If H0
+  holds while the critics do see the noise (sigma_aleatoric higher in region 0), the principle
+  had its signal and did not turn it into return at this budget. If the critics do not see
+  it (as in the 40,000-step probe: 0.68 in both regions), the failure is the critics'
+  learning, not the principle.
+preset: paper-noisy-mujoco
+algos: [dsac, doac, ovde_g, ovde_q]
+envs: [ovde/NoisyPusher-v0]
+seeds: 0-4
+set:
+  update_path: compiled
+  ovd.compile: true
