@@ -5,11 +5,15 @@
 A check of the environment that needs no learner, made with a learned policy only because the
 spread depends on where the policy goes. From a finished run's last checkpoint it plays the
 policy's mean action tanh(mu_T(s)) in its noisy MuJoCo task. It snapshots states of both
-noise regions (``--per-region`` of each, at least ``--gap`` steps apart). From every snapshot
+noise regions (``--per-region`` of each, at least ``--gap`` steps apart, at steps
+``--min-step`` up to the trained horizon: only states of the episodes it was trained on). From every snapshot
 it branches ``--rollouts`` rollouts of ``--steps`` steps with the same deterministic policy,
 each with its own noise stream, and takes the discounted return (the run's gamma; a
 termination ends it). With a deterministic policy the only randomness is the action noise,
-so the std of those returns is the spread the noise puts into the state's return. It runs
+so the std of those returns is the spread the noise puts into the state's return
+(``--policy sample`` rolls out the policy's own samples instead, closer to the return the
+critics model; the policy's draws are common across the conditions). It also records the
+share of rollouts that terminated. It runs
 four conditions from the same snapshots, with common noise draws (the noise wrapper draws
 both its numbers every step):
 
@@ -71,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=200,
                    help="at most this many episodes to find the snapshots in")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", choices=("mean", "sample"), default="mean",
+                   help="roll out the mean action (the noise is the only randomness) or the "
+                        "policy's own samples (the return the critics model, less the entropy)")
     p.add_argument("--var", type=float, action="append", default=[],
                    help="also run with this variance everywhere (repeatable)")
     args = p.parse_args(argv)
@@ -81,23 +88,30 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{cfg.env_id}: not a noisy MuJoCo task", file=sys.stderr)
         return 2
     gamma = float(cfg.gamma)
-    long = {**cfg.env_kwargs, "horizon": 10 * (args.steps + 1000)}  # no time limit inside
+    trained = int(cfg.env_kwargs.get("horizon", 100))  # the episode length it was trained on
+    long = {**cfg.env_kwargs, "horizon": trained + args.steps + 1}  # no time limit inside
 
-    def act(obs: np.ndarray) -> np.ndarray:
+    def act(obs: np.ndarray, eps: np.ndarray | None = None) -> np.ndarray:
+        """The mean action tanh(mu_T); with ``eps`` (standard normals, one row per obs) the
+        policy's own sample tanh(mu_T + std * eps)."""
         o = torch.as_tensor(obs, dtype=torch.float32).reshape(len(obs), -1)
-        return policy_mean_action(run.actor, o).numpy().astype(np.float64)
+        if eps is None:
+            return policy_mean_action(run.actor, o).numpy().astype(np.float64)
+        with torch.no_grad():
+            mean, std = run.actor(o)
+        return np.tanh(mean.numpy().astype(np.float64) + std.numpy() * eps)
 
     # Snapshots: play the mean policy in the task as trained, from reset seeds seed, seed+1, ...
     env = gym.make(cfg.env_id, **long)
-    snaps: dict[int, list[tuple[dict[str, object], np.ndarray]]] = {0: [], 1: []}
+    snaps: dict[int, list[tuple[dict[str, object], np.ndarray, int]]] = {0: [], 1: []}
     episode = 0
     while min(len(v) for v in snaps.values()) < args.per_region and episode < args.episodes:
         obs, _ = env.reset(seed=args.seed + episode)
         last = -args.gap
-        for t in range(1000):
+        for t in range(trained):  # only states of the episodes it was trained on
             r = int(obs[noise.region_index] >= noise.region_threshold)
             if t - last >= args.gap and t >= args.min_step and len(snaps[r]) < args.per_region:
-                snaps[r].append((env.unwrapped.get_state(), obs.copy()))
+                snaps[r].append((env.unwrapped.get_state(), obs.copy(), t))
                 last = t
             obs, _, term, trunc, _ = env.step(act(obs[None])[0])
             if term or trunc:
@@ -112,22 +126,33 @@ def main(argv: list[str] | None = None) -> int:
     envs = {c: [gym.make(cfg.env_id, **{**long, **kw}) for _ in range(args.rollouts)]
             for c, kw in conditions(tuple(noise.noise_var), noise.noise_prob, args.var).items()}
     rows = []
+    restore_err = 0.0
     for r, items in snaps.items():
-        for i, (state, obs0) in enumerate(items):
+        for i, (state, obs0, t0) in enumerate(items):
             o = torch.as_tensor(obs0, dtype=torch.float32)[None]
             sig = float(action_values(run.critic, o, policy_mean_action(run.actor, o),
                                       cfg.ovd, cfg.oac, run.z_noise())["sigma_aleatoric"][0])
-            row: dict[str, object] = {"region": r, "snapshot": i, "sigma_aleatoric": sig}
+            row: dict[str, object] = {"region": r, "snapshot": i, "t": t0,
+                                      "sigma_aleatoric": sig}
             for c, es in envs.items():
                 obs = np.empty((args.rollouts, obs0.size))
+                stream = 10_000 * (args.seed + 1) + 100 * i + 50 * r
                 for j, e in enumerate(es):  # each rollout its own noise stream, common across c
-                    e.reset(seed=10_000 * (args.seed + 1) + 100 * i + j + 50 * r)
+                    e.reset(seed=stream + j)
                     e.unwrapped.set_state(state)
+                    back = e.unwrapped.get_state()  # the round trip of the simulator's state
+                    restore_err = max(restore_err, *(
+                        float(np.max(np.abs(np.subtract(back[k], state[k])), initial=0.0))
+                        for k in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart")))
+                    # The first observation is the snapshot's own: some entries (the Ant's
+                    # contact forces) are computed by a step, not by restoring the state.
                     obs[j] = obs0
+                pol = np.random.default_rng(stream)  # the policy's own draws, common across c
                 g = np.zeros(args.rollouts)
                 alive = np.ones(args.rollouts, dtype=bool)
                 for t in range(args.steps):
-                    a = act(obs)
+                    eps = pol.standard_normal((args.rollouts, run.act_dim))
+                    a = act(obs, eps if args.policy == "sample" else None)
                     for j, e in enumerate(es):
                         if not alive[j]:
                             continue
@@ -136,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
                         alive[j] = not term
                 row[f"std_{c}"] = float(g.std(ddof=1))
                 row[f"mean_{c}"] = float(g.mean())
+                row[f"ended_{c}"] = float(np.mean(~alive))
             rows.append(row)
             print(f"region {r} snapshot {i}: " + " ".join(
                 f"{c} {row[f'std_{c}']:.3f}" for c in envs), flush=True)
@@ -143,28 +169,42 @@ def main(argv: list[str] | None = None) -> int:
     names = list(envs)
     out = args.run.parent.parent / "return_spread"
     out.mkdir(exist_ok=True)
-    fields = ["region", "snapshot", "sigma_aleatoric",
-              *[f"{k}_{c}" for c in names for k in ("std", "mean")]]
-    with (out / f"{args.run.name}.csv").open("w", newline="") as fh:
+    stem = args.run.name + ("" if args.policy == "mean" else f"__{args.policy}")
+    fields = ["region", "snapshot", "t", "sigma_aleatoric",
+              *[f"{k}_{c}" for c in names for k in ("std", "mean", "ended")]]
+    with (out / f"{stem}.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=fields)
         w.writeheader()
         w.writerows(rows)
-    table = []
+
+    def col(sel: list[dict[str, object]], key: str) -> str:
+        return f"{np.mean([float(x[key]) for x in sel]):.4g}"  # type: ignore[arg-type]
+
+    spread, level = [], []
     for r in (0, 1):
         sel = [x for x in rows if x["region"] == r]
-        table.append([f"region {r} (var {noise.noise_var[r]:g})", str(len(sel)),
-                      *[f"{np.mean([float(x[f'std_{c}']) for x in sel]):.3f}" for c in names],
-                      f"{np.mean([float(x['sigma_aleatoric']) for x in sel]):.3f}"])
+        name = f"region {r} (var {noise.noise_var[r]:g})"
+        spread.append([name, str(len(sel)), col(sel, "t"), *[col(sel, f"std_{c}") for c in names],
+                       col(sel, "sigma_aleatoric")])
+        level.append([name, *[f"{col(sel, f'mean_{c}')} / {col(sel, f'ended_{c}')}"
+                              for c in names]])
+    what = ("the policy's mean action throughout, so the action noise is the only randomness"
+            if args.policy == "mean" else "the policy's own sampled actions (common draws "
+            "across the conditions), so the spread is the policy's and the noise's together")
     lines = [f"Spread of the discounted return (gamma {gamma:g}, {args.steps} steps, "
-             f"{args.rollouts} rollouts a snapshot) that the action noise alone puts into a "
-             f"state's return, by the region the state is in: the mean over snapshots of the "
-             f"std over rollouts, the policy's mean action throughout. Run "
-             f"{args.run.name}, env step {run.env_steps}; the critics' sigma_aleatoric at the "
-             f"snapshots beside. Made by `studies/return_spread.py` (its docstring gives the "
-             f"conditions).", "",
-             *markdown_table(["start state", "snapshots", *[f"std, {c}" for c in names],
-                              "critics' sigma_aleatoric"], table, right_from=1)]
-    (out / f"{args.run.name}.md").write_text("\n".join(lines) + "\n")
+             f"{args.rollouts} rollouts a snapshot) from a state, by the region the state is "
+             f"in: the mean over snapshots of the std over rollouts; {what}. Snapshots at "
+             f"steps {args.min_step}..{trained - 1} of the trained episodes (t: their mean "
+             f"step). Run {args.run.name}, env step {run.env_steps}; the critics' "
+             f"sigma_aleatoric at the snapshots beside (it models the stochastic policy's "
+             f"soft return over an unbounded horizon, a different quantity). Restored simulator "
+             f"states matched their snapshots to {restore_err:.1e}. Made by "
+             f"`studies/return_spread.py` (its docstring gives the conditions).", "",
+             *markdown_table(["start state", "snapshots", "t", *[f"std, {c}" for c in names],
+                              "critics' sigma_aleatoric"], spread, right_from=1),
+             "", "Mean return / share of rollouts that terminated within the steps:", "",
+             *markdown_table(["start state", *names], level, right_from=1)]
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 
