@@ -5,9 +5,9 @@ description: >-
   steps), DSAC, DOAC, OVDE_G and OVDE_Q with the presets' reading of the OVD step, seeds 0-4,
   as studies/noisy_ant.yaml. Why Pusher first: in the probe (studies/noisy_spread_probe.yaml)
   it is the only task where our noise makes the true return heteroscedastic across the
-  regions. From states of the noisy region the return's std is 2.2 times that from the calm
-  one, and the noisy region holds for whole episodes. On N-Ant and N-HalfCheetah the noise's
-  size does not reach the return's spread at all. So this is where OVDE's principle has a
+  regions. From states of the noisy region the return's std is 2.0 times that from the calm
+  one, and the noisy region holds for whole episodes. On N-Ant and N-HalfCheetah the return's
+  spread barely depends on the noise's size (0.79-1.37 times for a 22 times larger std). So this is where OVDE's principle has a
   signal to act on. The paper (2500 epochs): OVDE_G -23.41 against DSAC -25.31 (Table 3).
   Predictions. H1 (the paper's claim, and the principle at work): OVDE_G above DSAC,
   P(OVDE_G > DSAC) with its interval above 0.5, and by_region.py showing the critics'
@@ -15,7 +15,7 @@ description: >-
   states by a visible fraction of it. H0: P(OVDE_G > DSAC)'s interval contains 0.5. If H0
   holds while the critics do see the noise (sigma_aleatoric higher in region 0), the principle
   had its signal and did not turn it into return at this budget. If the critics do not see
-  it (as in the 40,000-step probe: 0.68 in both regions), the failure is the critics'
+  it (as in the 40,000-step probe: 0.68 and 0.69), the failure is the critics'
   learning, not the principle.
 preset: paper-noisy-mujoco
 algos: [dsac, doac, ovde_g, ovde_q]
