@@ -297,6 +297,16 @@ def test_replay_in_time_order_starts_a_full_buffer_at_its_write_position():
     replay["next_obs"] = torch.tensor([[9.0], [6.0], [3.0], [4.0]])  # a reset between 4 and 5
     replay["terminated"] = torch.zeros(4)
     assert insp.replay_in_time_order(replay)["episode_end"].tolist() == [False, False, True, True]
+    # a full buffer that has just wrapped (pos 0) is already in order; one step is one episode
+    replay.update(obs=torch.tensor([[2.0], [3.0], [4.0], [5.0]]), pos=0)
+    replay["next_obs"] = replay["obs"] + 1
+    assert insp.replay_in_time_order(replay)["obs"][:, 0].tolist() == [2.0, 3.0, 4.0, 5.0]
+    one = {k: (v[:1] if isinstance(v, torch.Tensor) else v) for k, v in replay.items()}
+    one["size"] = 1
+    out = insp.replay_in_time_order(one)
+    assert out["episode_end"].tolist() == [True]
+    assert insp.region_stays(np.array([1]), out["episode_end"], (0, 1)) == pytest.approx(
+        {0: math.nan, 1: 1.0}, nan_ok=True)
 
 
 def test_keep_checkpoints_must_be_epoch_ends():
