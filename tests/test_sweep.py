@@ -181,6 +181,44 @@ def test_index_is_always_readable_while_it_is_rewritten(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["sweep.json"]    # no temporary left
 
 
+def test_last_epoch_reads_the_last_complete_row(tmp_path):
+    from ovde.sweep.report import last_epoch
+
+    m = tmp_path / "metrics.csv"
+    assert last_epoch(m) is None  # no file yet
+    m.write_text("epoch,env_steps,wall_s\n")
+    assert last_epoch(m) is None  # the header only
+    m.write_text("epoch,env_steps,wall_s\n1,100,0.5\n2,200,1.0\n3,30")  # row 3 half written
+    assert last_epoch(m) == 2
+    m.write_text("epoch,env_steps\n" + "".join(f"{e},{100 * e}\n" for e in range(1, 20001)))
+    assert last_epoch(m) == 20000  # read from the tail of a file larger than it
+
+
+def test_a_sweep_without_a_terminal_prints_its_running_runs_every_heartbeat(tmp_path, capsys):
+    from ovde.sweep.state import SweepState
+
+    spec = _spec()
+    state = SweepState(tmp_path, spec, lib.expand(spec), None, "local", quiet=False,
+                           source=None)
+    assert not state.reporter.beat_due()  # stderr is captured, not a tty; the interval not up
+    state.reporter.heartbeat_s = 0.0
+    run_a, run_b, run_c = RUN_IDS[:3]
+    for run_id in (run_a, run_b):
+        state.index["runs"][run_id]["status"] = "running"
+    (tmp_path / "runs" / run_a).mkdir(parents=True)
+    (tmp_path / "runs" / run_a / "metrics.csv").write_text("epoch,env_steps\n1,100\n2,200\n")
+    state.poll_running([])
+    err = capsys.readouterr().err.splitlines()
+    # budget 300 at 100 steps an epoch: 3 epochs; run_b has written nothing yet; run_c pending
+    assert err == [f"[ovde sweep] running {run_a}: epoch 2/3 (67%)",
+                   f"[ovde sweep] running {run_b}: starting"]
+    assert run_c not in "".join(err)
+    quiet = SweepState(tmp_path, spec, lib.expand(spec), None, "local", quiet=True,
+                           source=None)
+    quiet.reporter.heartbeat_s = 0.0
+    assert not quiet.reporter.beat_due()
+
+
 def test_the_cli_module_imports_nothing_heavy_at_module_level():
     tree = ast.parse(Path(importlib.import_module("ovde.commands.sweep").__file__).read_text())
     names = set()

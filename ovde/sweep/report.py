@@ -4,16 +4,26 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 from typing import Any
+
+HEARTBEAT_S = 600.0
+"""How often a sweep whose stderr is not a terminal (a log file, a job's output) prints where
+its running runs are: a run can take an hour, and one line per finished run is then the only
+sign of life."""
 
 
 class Reporter:
     """The progress bar (stderr, tqdm; a plain line per finished run when stderr is not a
-    terminal) and one stdout line per finished run."""
+    terminal, and every ``heartbeat_s`` one line per running run) and one stdout line per
+    finished run."""
 
-    def __init__(self, total: int, initial: int, quiet: bool) -> None:
+    def __init__(self, total: int, initial: int, quiet: bool,
+                 heartbeat_s: float | None = None) -> None:
         self.quiet = quiet
         self.total, self.initial, self.t0 = total, initial, time.monotonic()
+        self.heartbeat_s = HEARTBEAT_S if heartbeat_s is None else heartbeat_s
+        self._last_beat = self.t0
         self.bar = None
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
@@ -30,6 +40,17 @@ class Reporter:
             self.bar.set_postfix_str(self.status(counts), refresh=False)
             self.bar.n = counts["done"] + counts["failed"]
             self.bar.refresh()
+
+    def beat_due(self) -> bool:
+        """Whether it is time for :meth:`heartbeat` (never with a bar or ``quiet``)."""
+        return (not self.quiet and self.bar is None
+                and time.monotonic() - self._last_beat >= self.heartbeat_s)
+
+    def heartbeat(self, lines: list[str]) -> None:
+        """One stderr line per running run (``lines``: each run's progress)."""
+        self._last_beat = time.monotonic()
+        for line in lines:
+            print(f"[ovde sweep] running {line}", file=sys.stderr, flush=True)
 
     def finished(self, line: str, counts: dict[str, int]) -> None:
         if self.quiet:
@@ -61,3 +82,28 @@ def result_line(r: dict[str, Any]) -> str:
         wall_s = f"{wall:.1f} s" if isinstance(wall, (int, float)) else "n/a"
         return f"done    {r['run_id']}  final eval return {ret_s}  wall {wall_s}"
     return f"failed  {r['run_id']}  {r.get('error')}"
+
+
+def last_epoch(metrics: Path) -> int | None:
+    """The epoch of the last complete row of a run's ``metrics.csv`` (its first column), read
+    from the file's tail; None before the first row or without the file."""
+    try:
+        with metrics.open("rb") as fh:
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - 65536))
+            tail = fh.read().decode("utf-8", errors="replace")
+    except OSError:
+        return None
+    for line in reversed(tail.split("\n")[:-1]):  # the last piece: an unfinished row or ""
+        first = line.split(",", 1)[0]
+        if first.isdigit():
+            return int(first)
+    return None
+
+
+def progress_line(run_id: str, epoch: int | None, epochs: int) -> str:
+    """``run_id: epoch e/E (p%)`` of a heartbeat, or ``run_id: starting``."""
+    if epoch is None:
+        return f"{run_id}: starting"
+    return f"{run_id}: epoch {epoch}/{epochs} ({100.0 * epoch / max(epochs, 1):.0f}%)"

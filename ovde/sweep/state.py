@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import socket
 import time
@@ -22,7 +23,7 @@ from ovde.sweep.index import (
     write_index,
 )
 from ovde.sweep.plan import RunPlan
-from ovde.sweep.report import Reporter, result_line
+from ovde.sweep.report import Reporter, last_epoch, progress_line, result_line
 from ovde.sweep.spec import SweepSpec
 
 
@@ -131,6 +132,16 @@ class SweepState:
         if changed:
             self.reporter.update(self._count())
             self.write(force=False)
+        if self.reporter.beat_due():
+            self.reporter.heartbeat([self._progress(run_id) for run_id, r
+                                     in self.index["runs"].items() if r["status"] == "running"])
+
+    def _progress(self, run_id: str) -> str:
+        """A running run's progress from its metrics.csv (what the parent can see of it on
+        any backend that shares the sweep directory)."""
+        cfg = self.plans[run_id].config
+        epochs = math.ceil(cfg.total_steps / cfg.steps_per_epoch)
+        return progress_line(run_id, last_epoch(self.run_dir(run_id) / "metrics.csv"), epochs)
 
     def finish(self, result: dict[str, Any]) -> None:
         r = self.index["runs"][result["run_id"]]
