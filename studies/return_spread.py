@@ -4,18 +4,17 @@
 
 A check of the environment that needs no learner, made with a learned policy only because the
 spread depends on where the policy goes. From a finished run's last checkpoint it plays the
-policy's mean action tanh(mu_T(s)) in its noisy MuJoCo task. It snapshots states of both
-noise regions (``--per-region`` of each, at least ``--gap`` steps apart, at steps
-``--min-step`` up to the trained horizon: only states of the episodes it was trained on). From every snapshot
-it branches ``--rollouts`` rollouts of ``--steps`` steps with the same deterministic policy,
-each with its own noise stream, and takes the discounted return (the run's gamma; a
-termination ends it). With a deterministic policy the only randomness is the action noise,
-so the std of those returns is the spread the noise puts into the state's return
-(``--policy sample`` rolls out the policy's own samples instead, closer to the return the
-critics model; the policy's draws are common across the conditions). It also records the
-share of rollouts that terminated. It runs
-four conditions from the same snapshots, with common noise draws (the noise wrapper draws
-both its numbers every step):
+policy's mean action tanh(mu_T(s)) in its noisy MuJoCo task. It snapshots states of both noise
+regions (``--per-region`` of each, at least ``--gap`` steps apart, at steps ``--min-step`` up
+to the trained horizon: only states of the episodes it was trained on). From every snapshot it
+branches ``--rollouts`` rollouts of ``--steps`` steps with the same deterministic policy, each
+with its own noise stream, and takes the discounted return (the run's gamma; a termination ends
+it). With a deterministic policy the only randomness is the action noise, so the std of those
+returns is the spread the noise puts into the state's return (``--policy sample`` rolls out the
+policy's own samples instead, closer to the return the critics model; the policy's draws are
+common across the conditions). It also records the share of rollouts that terminated. It runs
+these conditions from the same snapshots, with common noise draws (the noise wrapper draws both
+its numbers every step):
 
 - ``actual``: the task as trained, with region 0's variance where the agent is in region 0;
 - ``all_high`` / ``all_low``: region 0's / region 1's variance everywhere. This is the
@@ -78,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--policy", choices=("mean", "sample"), default="mean",
                    help="roll out the mean action (the noise is the only randomness) or the "
                         "policy's own samples (the return the critics model, less the entropy)")
+    p.add_argument("--tag", default="", help="appended to the output files' names")
     p.add_argument("--var", type=float, action="append", default=[],
                    help="also run with this variance everywhere (repeatable)")
     args = p.parse_args(argv)
@@ -169,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     names = list(envs)
     out = args.run.parent.parent / "return_spread"
     out.mkdir(exist_ok=True)
-    stem = args.run.name + ("" if args.policy == "mean" else f"__{args.policy}")
+    stem = (args.run.name + ("" if args.policy == "mean" else f"__{args.policy}")
+            + (f"__{args.tag}" if args.tag else ""))
     fields = ["region", "snapshot", "t", "sigma_aleatoric",
               *[f"{k}_{c}" for c in names for k in ("std", "mean", "ended")]]
     with (out / f"{stem}.csv").open("w", newline="") as fh:
