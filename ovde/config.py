@@ -279,6 +279,11 @@ class Config:
     (``{"my_explorer": {"scale": 2.0}}``; docs/extending.md); checked against the extension's
     config class when the run is built."""
 
+    @property
+    def epochs(self) -> int:
+        """Training epochs: ``ceil(total_steps / steps_per_epoch)`` (the last may be shorter)."""
+        return -(-self.total_steps // self.steps_per_epoch)
+
     def validate(self) -> Config:
         """Raise ConfigError naming the first bad setting; return self when all are good.
         (Each field's type was checked when the Config was built: ``__post_init__``.)"""

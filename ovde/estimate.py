@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -95,9 +94,8 @@ def measure(config: Config) -> Rates:
 def estimate_seconds(config: Config, rates: Rates) -> float:
     """A run's seconds at ``rates`` (the formula of the module docstring)."""
     warm = min(config.learning_starts, config.total_steps)
-    epochs = math.ceil(config.total_steps / config.steps_per_epoch)
     return (warm * rates.warm_step_s + (config.total_steps - warm) * rates.learn_step_s
-            + epochs * config.eval_episodes * rates.eval_episode_s)
+            + config.epochs * config.eval_episodes * rates.eval_episode_s)
 
 
 def probe_rates(configs: Iterable[Config],

@@ -362,8 +362,7 @@ class Trainer:
     @property
     def finished(self) -> bool:
         """All env steps taken and every epoch evaluated: the run is complete."""
-        spe = self.config.steps_per_epoch
-        return self.done and self.epoch == -(-self.config.total_steps // spe)
+        return self.done and self.epoch == self.config.epochs
 
     def nonfinite(self) -> str | None:
         """What went non-finite in the epoch just finished, or None.

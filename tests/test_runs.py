@@ -185,6 +185,12 @@ def test_the_8_percent_are_of_the_training_epochs_after_the_warm_up():
     assert last_fraction_mean([5.0, 7.0], warmup=10) == 7.0      # all warm-up: the last one
 
 
+def test_config_epochs_counts_a_shorter_last_epoch():
+    assert Config(total_steps=135_000, steps_per_epoch=100).epochs == 1350  # paper-gridchaos
+    assert Config(total_steps=1050, steps_per_epoch=100).epochs == 11       # last one 50 steps
+    assert Config(total_steps=200, steps_per_epoch=1000).epochs == 1        # spe > total
+
+
 def test_tensorboard_events_and_clear_message_when_missing(tmp_path, capsys, monkeypatch):
     pytest.importorskip("tensorboard")
     run_dir = tmp_path / "tb_run"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import socket
 import time
@@ -140,8 +139,7 @@ class SweepState:
         """A running run's progress from its metrics.csv (what the parent can see of it on
         any backend that shares the sweep directory)."""
         cfg = self.plans[run_id].config
-        epochs = math.ceil(cfg.total_steps / cfg.steps_per_epoch)
-        return progress_line(run_id, last_epoch(self.run_dir(run_id) / "metrics.csv"), epochs)
+        return progress_line(run_id, last_epoch(self.run_dir(run_id) / "metrics.csv"), cfg.epochs)
 
     def finish(self, result: dict[str, Any]) -> None:
         r = self.index["runs"][result["run_id"]]
