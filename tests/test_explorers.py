@@ -286,6 +286,22 @@ def test_table1b_paper_gradient_with_samples_prefers_more_aleatoric_in_eq15_form
     assert ratios15 != pytest.approx([ratios15[0]] * 3, rel=1e-2)
 
 
+@pytest.mark.parametrize("z_pi,mode", MODES)
+def test_k_form_is_moot_with_one_sample(z_pi, mode):
+    # K = 1 (every preset): one z-bar at mu_Zbar, so m inside or outside a one-term average is
+    # the same number; row A's eq15 reruns of eq17 runs matched in every metric for this reason
+    # (docs/reproduction.md, "The k_form repair"). Exact equality, not a tolerance.
+    obs, mu, std = _inputs()
+    critic = SmoothCritic(4, 2)
+    means = [ovd_explorer.behaviour_mean(
+        obs, mu, std, critic, OVDConfig(explore_step=0.1, beta=0.5, z_pi=z_pi, ovd_gradient=mode,
+                                        k_samples=1, k_form=form),
+        action_scale=SCALE, action_bias=BIAS, generator=torch.Generator().manual_seed(3)).mean
+        for form in ("eq15", "eq17")]
+    assert not torch.equal(means[0], mu), "the example must shift the mean"
+    assert torch.equal(means[0], means[1])
+
+
 # -- determinism, shapes, configs, gradient isolation -------------------------------------------
 def test_same_seed_same_numbers_with_k_samples():
     obs, mu, std = _inputs()
