@@ -190,6 +190,32 @@ def test_table_survival_and_logrank_equal_the_hand_computation(tmp_path, capsys)
     assert f"| {s} | dsac | last 100 | 8 |" in (out / "results.md").read_text()
 
 
+def test_a_run_is_censored_at_its_own_epochs_not_the_study_budget(tmp_path):
+    # dsac: s0 stopped after 3 epochs without success (censored at 3), s1 first succeeds at 6
+    # of 8; ovde_g: s0 at 5 of 8, s1 never in 8. The early censoring comes before the other
+    # arm's successes, so censoring it at the budget (8) instead would change every number.
+    root = tmp_path / "study"
+    for algo, seed, epochs, first in (("dsac", 0, 3, None), ("dsac", 1, 8, 6),
+                                      ("ovde_g", 0, 8, 5), ("ovde_g", 1, 8, None)):
+        reached = [0.0] * epochs
+        if first:
+            reached[first - 1] = 0.2
+        write_run(root / f"{algo}_s{seed}", [0.0] * epochs, algo=algo, seed=seed,
+                  env_kwargs={"noise": "S"}, reached=reached,
+                  summary={"epochs": epochs, "frg_epoch": first, "frg_train_epoch": first})
+    rows = survival.survival(collect.load_study(root))
+    for kind in ("evaluation", "training"):
+        d = next(r for r in rows if (r.algorithm, r.kind) == ("dsac", kind))
+        assert (d.times.tolist(), d.events.tolist()) == ([3, 6], [False, True])
+        # KM: t=3 censored (n 2 -> 1); t=6: n=1, d=1 -> S = 0 (at the budget: n=2, S = 0.5)
+        assert d.km.survival.tolist() == [1.0, 0.0] and d.km.median == 6
+    # Log-rank, dsac (X) against ovde_g: t=5: at risk X 1, Y 2, one success of Y:
+    #   E_x = 1/3, V = 1*2*1*2 / (9*2) = 2/9;  t=6: X 1, Y 1, one success of X: E_x = 1/2,
+    #   V = 1/4.  z = (1 - 5/6) / sqrt(17/36) = 0.242536 (censored at 8 it would be -0.242536)
+    for pair in survival.logrank_pairs(rows):
+        assert pair.test.statistic == pytest.approx(0.242536, abs=1e-6)
+
+
 def test_training_needs_summary_json_and_envs_without_goal_write_no_survival(tmp_path, capsys):
     root = _study(tmp_path / "study", with_summary=False)
     rows = survival.survival(collect.load_study(root))
