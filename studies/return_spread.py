@@ -5,16 +5,18 @@
 A check of the environment that needs no learner, made with a learned policy only because the
 spread depends on where the policy goes. From a finished run's last checkpoint it plays the
 policy's mean action tanh(mu_T(s)) in its noisy MuJoCo task. It snapshots states of both noise
-regions (``--per-region`` of each, at least ``--gap`` steps apart, at steps ``--min-step`` up
-to the trained horizon: only states of the episodes it was trained on). From every snapshot it
-branches ``--rollouts`` rollouts of ``--steps`` steps with the same deterministic policy, each
-with its own noise stream, and takes the discounted return (the run's gamma; a termination ends
-it). With a deterministic policy the only randomness is the action noise, so the std of those
-returns is the spread the noise puts into the state's return (``--policy sample`` rolls out the
-policy's own samples instead, closer to the return the critics model; the policy's draws are
-common across the conditions). It also records the share of rollouts that terminated. It runs
-these conditions from the same snapshots, with common noise draws (the noise wrapper draws both
-its numbers every step):
+regions (``--per-region`` of each, at least ``--gap`` steps apart, at steps ``--min-step`` up to
+the trained horizon: start states only from the episodes it was trained on; at most
+``--per-episode`` of a region from one episode, 0: no cap). From every snapshot it branches
+``--rollouts`` rollouts of ``--steps`` steps with the same deterministic policy, each with its
+own noise stream, and takes the discounted return (the run's gamma; a termination ends it; no
+time limit inside, so a rollout from step t runs past the trained horizon when t + ``--steps``
+exceeds it). With a deterministic policy the only randomness is the action noise, so the std of
+those returns is the spread the noise puts into the state's return (``--policy sample`` rolls
+out the policy's own samples instead, closer to the return the critics model; the policy's draws
+are common across the conditions). It also records the share of rollouts that terminated. It
+runs these conditions from the same snapshots, with common noise draws (the noise wrapper draws
+both its numbers every step):
 
 - ``actual``: the task as trained, with region 0's variance where the agent is in region 0;
 - ``all_high`` / ``all_low``: region 0's / region 1's variance everywhere. This is the
@@ -22,9 +24,14 @@ its numbers every step):
   noise could be;
 - ``all_V`` for each ``--var V``: variance V everywhere. A tiny V tells whether the spread
   scales with the noise or is the dynamics amplifying any perturbation at all;
-- ``off``: no gusts. Its spread must be 0 (MuJoCo is deterministic), which is the check that
-  the branching works.
+- ``off``: no gusts. Its spread must be 0 (MuJoCo is deterministic): the branches agree
+  with each other. That they continue the snapshot's own trajectory is checked apart: where
+  the step after a snapshot had no gust, a restored env without gusts must repeat it (the
+  same action, the same next observation).
 
+Snapshots of one episode are not independent starts, so the report gives how many episodes
+each region's snapshots come from and the standard error of the mean std over episodes
+(the episode means' std / sqrt(episodes)).
 If ``actual`` gives the same spread from both regions' states while ``all_high`` and
 ``all_low`` differ, the region rule makes the noise homoscedastic in the return, and no
 critic could see it. If ``actual`` differs by region, the noise is visible in principle, and
@@ -73,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="no snapshot before this step of an episode")
     p.add_argument("--episodes", type=int, default=200,
                    help="at most this many episodes to find the snapshots in")
+    p.add_argument("--per-episode", type=int, default=0,
+                   help="at most this many snapshots of a region from one episode (0: no cap)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", choices=("mean", "sample"), default="mean",
                    help="roll out the mean action (the noise is the only randomness) or the "
@@ -81,6 +90,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--var", type=float, action="append", default=[],
                    help="also run with this variance everywhere (repeatable)")
     args = p.parse_args(argv)
+    if not 1 <= args.rollouts <= 50 or not 1 <= args.per_region <= 100:
+        p.error("--rollouts must be in 1..50 and --per-region in 1..100 (the noise streams "
+                "10000 (seed + 1) + 100 snapshot + 50 region + rollout would collide)")
+    if args.rollouts < 2:
+        p.error("--rollouts must be at least 2 (a std over rollouts)")
     run = load_run(args.run)
     cfg = run.config
     noise = getattr(run.env.unwrapped, "noise", None)
@@ -103,17 +117,27 @@ def main(argv: list[str] | None = None) -> int:
 
     # Snapshots: play the mean policy in the task as trained, from reset seeds seed, seed+1, ...
     env = gym.make(cfg.env_id, **long)
-    snaps: dict[int, list[tuple[dict[str, object], np.ndarray, int]]] = {0: [], 1: []}
+    # A snapshot: (state, obs, t, episode, next): ``next`` is (action, next obs) when the step
+    # after it had no gust (the trajectory a restored env without gusts must repeat), else None.
+    snaps: dict[int, list[list[object]]] = {0: [], 1: []}
     episode = 0
     while min(len(v) for v in snaps.values()) < args.per_region and episode < args.episodes:
         obs, _ = env.reset(seed=args.seed + episode)
         last = -args.gap
+        taken = [0, 0]
         for t in range(trained):  # only states of the episodes it was trained on
             r = int(obs[noise.region_index] >= noise.region_threshold)
-            if t - last >= args.gap and t >= args.min_step and len(snaps[r]) < args.per_region:
-                snaps[r].append((env.unwrapped.get_state(), obs.copy(), t))
+            new = None
+            if (t - last >= args.gap and t >= args.min_step and len(snaps[r]) < args.per_region
+                    and (args.per_episode == 0 or taken[r] < args.per_episode)):
+                new = [env.unwrapped.get_state(), obs.copy(), t, episode, None]
+                snaps[r].append(new)
                 last = t
-            obs, _, term, trunc, _ = env.step(act(obs[None])[0])
+                taken[r] += 1
+            a = act(obs[None])[0]
+            obs, _, term, trunc, info = env.step(a)
+            if new is not None and not info["noise_applied"]:
+                new[4] = (a, obs.copy())
             if term or trunc:
                 break
         episode += 1
@@ -126,13 +150,20 @@ def main(argv: list[str] | None = None) -> int:
     envs = {c: [gym.make(cfg.env_id, **{**long, **kw}) for _ in range(args.rollouts)]
             for c, kw in conditions(tuple(noise.noise_var), noise.noise_prob, args.var).items()}
     rows = []
-    restore_err = 0.0
+    calm = gym.make(cfg.env_id, **{**long, "noise_prob": 0.0})
+    restore_err, checked = 0.0, 0
     for r, items in snaps.items():
-        for i, (state, obs0, t0) in enumerate(items):
+        for i, (state, obs0, t0, ep, after) in enumerate(items):
+            if after is not None:  # the restored state repeats the original's calm step
+                calm.reset(seed=10**6 + i + 1000 * r)  # another history, overwritten by the state
+                calm.unwrapped.set_state(state)
+                repeat, *_ = calm.step(after[0])
+                restore_err = max(restore_err, float(np.max(np.abs(repeat - after[1]))))
+                checked += 1
             o = torch.as_tensor(obs0, dtype=torch.float32)[None]
             sig = float(action_values(run.critic, o, policy_mean_action(run.actor, o),
                                       cfg.ovd, cfg.oac, run.z_noise())["sigma_aleatoric"][0])
-            row: dict[str, object] = {"region": r, "snapshot": i, "t": t0,
+            row: dict[str, object] = {"region": r, "snapshot": i, "t": t0, "episode": ep,
                                       "sigma_aleatoric": sig}
             for c, es in envs.items():
                 obs = np.empty((args.rollouts, obs0.size))
@@ -140,10 +171,6 @@ def main(argv: list[str] | None = None) -> int:
                 for j, e in enumerate(es):  # each rollout its own noise stream, common across c
                     e.reset(seed=stream + j)
                     e.unwrapped.set_state(state)
-                    back = e.unwrapped.get_state()  # the round trip of the simulator's state
-                    restore_err = max(restore_err, *(
-                        float(np.max(np.abs(np.subtract(back[k], state[k])), initial=0.0))
-                        for k in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart")))
                     # The first observation is the snapshot's own: some entries (the Ant's
                     # contact forces) are computed by a step, not by restoring the state.
                     obs[j] = obs0
@@ -171,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(exist_ok=True)
     stem = (args.run.name + ("" if args.policy == "mean" else f"__{args.policy}")
             + (f"__{args.tag}" if args.tag else ""))
-    fields = ["region", "snapshot", "t", "sigma_aleatoric",
+    fields = ["region", "snapshot", "t", "episode", "sigma_aleatoric",
               *[f"{k}_{c}" for c in names for k in ("std", "mean", "ended")]]
     with (out / f"{stem}.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=fields)
@@ -181,11 +208,21 @@ def main(argv: list[str] | None = None) -> int:
     def col(sel: list[dict[str, object]], key: str) -> str:
         return f"{np.mean([float(x[key]) for x in sel]):.4g}"  # type: ignore[arg-type]
 
+    def by_episode(sel: list[dict[str, object]], key: str) -> str:
+        """The mean of ``key`` +- its standard error over the episodes the snapshots are of."""
+        eps = sorted({int(x["episode"]) for x in sel})  # type: ignore[call-overload]
+        means = [np.mean([float(x[key]) for x in sel if x["episode"] == e])  # type: ignore[arg-type]
+                 for e in eps]
+        se = np.std(means, ddof=1) / np.sqrt(len(eps)) if len(eps) > 1 else float("nan")
+        return f"{np.mean([float(x[key]) for x in sel]):.4g} ± {se:.2g}"  # type: ignore[arg-type]
+
     spread, level = [], []
     for r in (0, 1):
         sel = [x for x in rows if x["region"] == r]
         name = f"region {r} (var {noise.noise_var[r]:g})"
-        spread.append([name, str(len(sel)), col(sel, "t"), *[col(sel, f"std_{c}") for c in names],
+        n_eps = len({x["episode"] for x in sel})
+        spread.append([name, str(len(sel)), str(n_eps), col(sel, "t"),
+                       *[by_episode(sel, f"std_{c}") for c in names],
                        col(sel, "sigma_aleatoric")])
         level.append([name, *[f"{col(sel, f'mean_{c}')} / {col(sel, f'ended_{c}')}"
                               for c in names]])
@@ -198,11 +235,15 @@ def main(argv: list[str] | None = None) -> int:
              f"steps {args.min_step}..{trained - 1} of the trained episodes (t: their mean "
              f"step). Run {args.run.name}, env step {run.env_steps}; the critics' "
              f"sigma_aleatoric at the snapshots beside (it models the stochastic policy's "
-             f"soft return over an unbounded horizon, a different quantity). Restored simulator "
-             f"states matched their snapshots to {restore_err:.1e}. Made by "
-             f"`studies/return_spread.py` (its docstring gives the conditions).", "",
-             *markdown_table(["start state", "snapshots", "t", *[f"std, {c}" for c in names],
-                              "critics' sigma_aleatoric"], spread, right_from=1),
+             f"soft return over an unbounded horizon, a different quantity); ± the standard "
+             f"error over the episodes the snapshots are of (at most {args.per_episode or 'any'} "
+             f"of a region an episode). A restored state repeated the original's next step "
+             f"(no gust) at {checked} of {sum(map(len, snaps.values()))} snapshots, to "
+             f"{restore_err:.1e} in the observation. Made by `studies/return_spread.py` (its "
+             f"docstring gives the conditions).", "",
+             *markdown_table(["start state", "snapshots", "episodes", "t",
+                              *[f"std, {c}" for c in names], "critics' sigma_aleatoric"],
+                             spread, right_from=1),
              "", "Mean return / share of rollouts that terminated within the steps:", "",
              *markdown_table(["start state", *names], level, right_from=1)]
     (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
