@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import csv
 import importlib.util
+import io
 import math
+import re
 import subprocess
 import sys
 import warnings
@@ -231,3 +234,61 @@ def test_pendulum_default_noise_lets_a_model_based_controller_reach_table_3() ->
     assert min(_pendulum_lqr_returns(noise_var=(0.0, 0.0))) > 930
     assert min(_pendulum_lqr_returns(noise_var=None)) > 925
     assert np.mean(_pendulum_lqr_returns(noise_var=(0.5, 0.1))) < 700
+
+
+def _study_script(name: str):
+    """A script of ``studies/``, loaded from its file."""
+    path = Path(__file__).resolve().parent.parent / "studies" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@needs_mujoco
+def test_return_spread_restores_branches_and_caps_snapshots_per_episode(tmp_path, capsys):
+    """``studies/return_spread.py`` (docs/reproduction.md, issue 21) on a tiny N-Hopper run:
+    its restore check ran and found the restored states repeating the original's calm steps
+    exactly; at most ``--per-episode`` snapshots of a region come from one episode; no gusts
+    give no spread; the output is a function of the checkpoint and the seeds; bad bounds are
+    an argparse error, not a collision of noise streams."""
+    from ovde import Config, train
+
+    run = tmp_path / "study" / "runs" / "dsac_hopper"
+    train(Config(algo="dsac", env_id="ovde/NoisyHopper-v0", env_kwargs={"horizon": 30},
+                 total_steps=200, steps_per_epoch=100, learning_starts=100, batch_size=16,
+                 hidden_sizes=(16, 16), n_quantiles=4, eval_episodes=1, torch_threads=1), run)
+    mod = _study_script("return_spread")
+    args = [str(run), "--per-region", "3", "--rollouts", "3", "--steps", "5", "--gap", "1",
+            "--min-step", "1", "--per-episode", "1", "--episodes", "300"]
+    assert mod.main(args) == 0
+    out = tmp_path / "study" / "return_spread"
+    first = (out / "dsac_hopper.csv").read_text()
+    rows = list(csv.DictReader(io.StringIO(first)))
+    assert len(rows) == 6
+    pairs = [(r["region"], r["episode"]) for r in rows]
+    assert len(set(pairs)) == len(pairs)  # one snapshot of a region an episode
+    assert max(float(r["std_off"]) for r in rows) < 1e-6
+    md = (out / "dsac_hopper.md").read_text()
+    checked = re.search(r"next step \(no gust\) at (\d+) of 6 snapshots, to ([0-9.e+-]+) in", md)
+    assert checked is not None and int(checked[1]) >= 1 and float(checked[2]) == 0.0
+    assert mod.main([*args, "--tag", "again"]) == 0
+    assert (out / "dsac_hopper__again.csv").read_text() == first
+    # The check can fail: a restore that is off by 1e-6 in one velocity is reported.
+    from ovde.envs.noisy_mujoco import NoisyMujocoEnv
+
+    exact = NoisyMujocoEnv.set_state
+
+    def off(self, state):
+        exact(self, {**state, "qvel": [v + 1e-6 for v in state["qvel"]]})
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(NoisyMujocoEnv, "set_state", off)
+        assert mod.main([*args, "--tag", "off"]) == 0
+    bad = re.search(r"snapshots, to ([0-9.e+-]+) in", (out / "dsac_hopper__off.md").read_text())
+    assert bad is not None and float(bad[1]) > 0
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as err:
+        mod.main([*args, "--rollouts", "51"])
+    assert err.value.code == 2 and "--rollouts must be in 1..50" in capsys.readouterr().err
