@@ -392,7 +392,7 @@ def plot_frg(study: Study, out_base: Path) -> list[Path]:
         for i, r in enumerate(group):
             colour = f"C{i % 10}"
             km = r.km
-            xs = np.concatenate([[0.0], km.times, [float(end)]])
+            xs = np.concatenate([[0.0], km.times, [float(km.followup)]])  # to its own end
             ys = np.concatenate([[1.0], km.survival, [km.survival[-1]]])
             # earlier lines thicker, so that curves lying on each other (all at 1) all show
             ax.step(xs, ys, where="post", color=colour, lw=1.2 + 1.0 * (len(group) - 1 - i),

@@ -350,7 +350,10 @@ def survival_caption(rows: Sequence[SurvivalRow]) -> str:
             + " FRG: Table 5's, the minimum over the seeds. KM median: the first epoch at "
             "which the Kaplan-Meier estimate of the share not yet successful is <= 0.5 "
             "(scipy.stats.ecdf); N+: not reached in the N epochs of the longest run. 95% CI: "
-            "where the pointwise log-log 95% band of that estimate crosses 0.5. left out: "
+            "where the pointwise log-log 95% band of that estimate crosses 0.5; an upper end "
+            "N+: the band's upper edge does not reach 0.5 by the last observed epoch N (also "
+            "when every seed succeeded: the band is undefined where the estimate is 0). "
+            "left out: "
             "runs without that record (training: no summary.json).")
 
 
@@ -399,7 +402,11 @@ def logrank_caption() -> str:
             "expected successes of X) / sqrt(variance), p its two-sided p-value; blank with "
             "the reason where the test is undefined (no run of either succeeded, or a "
             "variance of 0). Five seeds that all succeed against five that never do give "
-            "p of about 0.002; a large p is no evidence of equality.")
+            "p of about 0.002; a large p is no evidence of equality. The test takes the two "
+            "samples as independent: on an env whose evaluation episodes follow the seed "
+            "whatever the actions (GridChaos), two arms of one seed play the same episodes "
+            "until one succeeds, a pairing it ignores; and each row is one of many pairs, "
+            "not corrected for multiplicity.")
 
 
 def logrank_markdown(pairs: Sequence[PairRow]) -> str:
