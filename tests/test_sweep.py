@@ -219,6 +219,28 @@ def test_a_sweep_without_a_terminal_prints_its_running_runs_every_heartbeat(tmp_
     assert not quiet.reporter.beat_due()
 
 
+def test_eta_counts_the_epochs_done_in_this_invocation_not_the_runs(tmp_path, capsys):
+    # Four runs of 3 epochs; run_a resumes at epoch 1 of 3. When it finishes after 100 s, this
+    # invocation has done 2 epochs and 9 are left (the other three): ETA 100 * 9 / 2 = 450 s.
+    # (Per finished run it would be 100 * 3 = 300 s, and far less had run_a resumed at 2.)
+    import time
+
+    from ovde.sweep.state import SweepState
+
+    spec = _spec()
+    run_a = RUN_IDS[0]
+    (tmp_path / "runs" / run_a).mkdir(parents=True)
+    (tmp_path / "runs" / run_a / "metrics.csv").write_text("epoch,env_steps\n1,100\n")
+    state = SweepState(tmp_path, spec, lib.expand(spec), None, "local", quiet=False,
+                       source=None)
+    assert state.eta_s() is None  # nothing done yet in this invocation
+    state.reporter.t0 = time.monotonic() - 100.0
+    state.finish({"run_id": run_a, "status": "done", "wall_s": 150.0, "end": "now"})
+    assert state.eta_s() == pytest.approx(450.0, rel=1e-3)
+    err = capsys.readouterr().err
+    assert "| ETA 0:07:30" in err or "| ETA 0:07:31" in err, err
+
+
 def test_the_cli_module_imports_nothing_heavy_at_module_level():
     tree = ast.parse(Path(importlib.import_module("ovde.commands.sweep").__file__).read_text())
     names = set()

@@ -52,7 +52,9 @@ class Reporter:
         for line in lines:
             print(f"[ovde sweep] running {line}", file=sys.stderr, flush=True)
 
-    def finished(self, line: str, counts: dict[str, int]) -> None:
+    def finished(self, line: str, counts: dict[str, int], eta_s: float | None = None) -> None:
+        """A finished run's line; without a bar also the counts and ``eta_s`` (the sweep's
+        estimate of the seconds left, ``SweepState.eta_s``; "?" when None)."""
         if self.quiet:
             return
         if self.bar is not None:
@@ -61,11 +63,10 @@ class Reporter:
             return
         print(line, flush=True)
         n = counts["done"] + counts["failed"]
-        new = n - self.initial
         eta = "?"
-        if new > 0:
-            left = (time.monotonic() - self.t0) / new * (self.total - n)
-            eta = f"{int(left) // 3600}:{int(left) % 3600 // 60:02d}:{int(left) % 60:02d}"
+        if eta_s is not None:
+            left = int(eta_s)
+            eta = f"{left // 3600}:{left % 3600 // 60:02d}:{left % 60:02d}"
         print(f"[ovde sweep] {n}/{self.total} | {self.status(counts)} | ETA {eta}",
               file=sys.stderr, flush=True)
 

@@ -80,6 +80,7 @@ class SweepState:
         self._count()
         self.reporter = Reporter(len(runs), len(self.skipped), quiet)
         self._last_write = 0.0
+        self._epochs0 = {run_id: self._epochs_done(run_id) for run_id in runs}
 
     def run_dir(self, run_id: str) -> Path:
         return self.dir / RUNS / run_id
@@ -141,6 +142,27 @@ class SweepState:
         cfg = self.plans[run_id].config
         return progress_line(run_id, last_epoch(self.run_dir(run_id) / "metrics.csv"), cfg.epochs)
 
+    def _epochs_done(self, run_id: str) -> int:
+        """A run's epochs done: all when it is done, else its metrics.csv's last epoch."""
+        if self.index["runs"][run_id]["status"] == "done":
+            return self.plans[run_id].config.epochs
+        return last_epoch(self.run_dir(run_id) / "metrics.csv") or 0
+
+    def eta_s(self) -> float | None:
+        """Seconds left at this invocation's pace: its elapsed time times the epochs left in
+        the runs pending or running over the epochs done since it started (a resumed run's
+        earlier epochs count as neither, so one that resumes near its end does not make the
+        rest look quick); None before any epoch is done."""
+        done = left = 0
+        for run_id, r in self.index["runs"].items():
+            e = self._epochs_done(run_id)
+            done += e - self._epochs0[run_id]
+            if r["status"] in ("pending", "running"):
+                left += self.plans[run_id].config.epochs - e
+        if done <= 0:
+            return None
+        return (time.monotonic() - self.reporter.t0) * left / done
+
     def finish(self, result: dict[str, Any]) -> None:
         r = self.index["runs"][result["run_id"]]
         for k in ("status", "host", "start", "end", "wall_s", "final_eval_return", "error"):
@@ -153,8 +175,9 @@ class SweepState:
             err_dir.mkdir(exist_ok=True)
             (err_dir / f"{result['run_id']}.txt").write_text(result["traceback"])
         self.write()
-        self.reporter.finished(result_line(result),
-                               self.index["counts"])
+        plain = not self.reporter.quiet and self.reporter.bar is None
+        self.reporter.finished(result_line(result), self.index["counts"],
+                               self.eta_s() if plain else None)
 
     def fail(self, run_id: str, error: str) -> None:
         self.finish({"run_id": run_id, "status": "failed", "error": error, "end": now()})
