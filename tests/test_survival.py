@@ -230,6 +230,13 @@ def test_training_needs_summary_json_and_envs_without_goal_write_no_survival(tmp
     assert main(["table", str(pend), "--out", str(out), "--reps", "20"]) == 0
     assert not {"survival.md", "logrank.md"} & {p.name for p in out.iterdir()}
     assert "Kaplan-Meier" not in capsys.readouterr().out
+    # One algorithm with a goal: survival tables, but no pair for a log-rank test
+    one = tmp_path / "one"
+    write_run(one / "s0", [0.0] * 4, env_kwargs={"noise": "S"}, reached=[0.0, 0.2, 0.0, 0.0])
+    assert main(["table", str(one), "--out", str(tmp_path / "out1"), "--reps", "20"]) == 0
+    names = {p.name for p in (tmp_path / "out1").iterdir()}
+    assert {"survival.md", "survival.csv"} <= names and not {"logrank.md", "logrank.csv"} & names
+    assert "Log-rank" not in capsys.readouterr().out
 
 
 def test_plot_frg_writes_png_and_pdf(tmp_path, capsys):

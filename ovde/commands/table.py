@@ -22,8 +22,8 @@ examples:
 files written to --out: results.md, results.csv, results.tex (the --format ones), iqm.md,
 iqm.csv, pi.md, pi.csv; separation.md, separation.csv where a setting has two or more
 algorithms (when one learning curve separates from another, Fig. 4b); where an env reports the
-goal (GridChaos) also survival.md, survival.csv, logrank.md, logrank.csv (first success as a
-time-to-event). A run directory
+goal (GridChaos) also survival.md, survival.csv (first success as a time-to-event) and, where
+a setting has two or more algorithms, logrank.md, logrank.csv. A run directory
 is any folder holding config.yaml and metrics.csv, at any depth below SWEEP.
 docs/experiments.md explains every column.
 """
@@ -111,9 +111,10 @@ def main(args: argparse.Namespace) -> int:
         if surv:  # only where an env reports the goal (GridChaos)
             pairs = survival.logrank_pairs(surv)
             text.update({"survival.md": survival.survival_markdown(surv),
-                         "survival.csv": survival.survival_csv(surv),
-                         "logrank.md": survival.logrank_markdown(pairs),
-                         "logrank.csv": survival.logrank_csv(pairs)})
+                         "survival.csv": survival.survival_csv(surv)})
+            if pairs:  # only where a setting has two or more algorithms
+                text.update({"logrank.md": survival.logrank_markdown(pairs),
+                             "logrank.csv": survival.logrank_csv(pairs)})
     except ImportError as exc:  # scipy >= 1.11: stats.ecdf, stats.logrank
         no_scipy = (f"survival tables left out: they need scipy >= 1.11 ({exc}); pip install "
                     "'ovde[analysis]'")
@@ -136,8 +137,9 @@ def main(args: argparse.Namespace) -> int:
     if "survival.md" in text:
         if "pi.md" in text:
             print()
-        print(text["survival.md"])
-        print(text["logrank.md"], end="")
+        print(text["survival.md"], end="" if "logrank.md" not in text else "\n")
+        if "logrank.md" in text:
+            print(text["logrank.md"], end="")
     if no_scipy:
         print(f"ovde: note: {no_scipy}", file=sys.stderr)
     for note in study.notes:
