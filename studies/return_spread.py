@@ -30,8 +30,9 @@ both its numbers every step):
   same action, the same next observation).
 
 Snapshots of one episode are not independent starts, so the report gives how many episodes
-each region's snapshots come from and the standard error of the mean std over episodes
-(the episode means' std / sqrt(episodes)).
+each region's snapshots come from and the standard error of the mean std clustered by
+episode (the plain standard error when each episode gives one snapshot).
+
 If ``actual`` gives the same spread from both regions' states while ``all_high`` and
 ``all_low`` differ, the region rule makes the noise homoscedastic in the return, and no
 critic could see it. If ``actual`` differs by region, the noise is visible in principle, and
@@ -90,11 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--var", type=float, action="append", default=[],
                    help="also run with this variance everywhere (repeatable)")
     args = p.parse_args(argv)
-    if not 1 <= args.rollouts <= 50 or not 1 <= args.per_region <= 100:
-        p.error("--rollouts must be in 1..50 and --per-region in 1..100 (the noise streams "
-                "10000 (seed + 1) + 100 snapshot + 50 region + rollout would collide)")
-    if args.rollouts < 2:
-        p.error("--rollouts must be at least 2 (a std over rollouts)")
+    if not 2 <= args.rollouts <= 50 or not 1 <= args.per_region <= 100:
+        p.error("--rollouts must be in 2..50 (a std over rollouts) and --per-region in 1..100 "
+                "(the noise streams 10000 (seed + 1) + 100 snapshot + 50 region + rollout "
+                "would collide)")
     run = load_run(args.run)
     cfg = run.config
     noise = getattr(run.env.unwrapped, "noise", None)
@@ -209,12 +209,18 @@ def main(argv: list[str] | None = None) -> int:
         return f"{np.mean([float(x[key]) for x in sel]):.4g}"  # type: ignore[arg-type]
 
     def by_episode(sel: list[dict[str, object]], key: str) -> str:
-        """The mean of ``key`` +- its standard error over the episodes the snapshots are of."""
-        eps = sorted({int(x["episode"]) for x in sel})  # type: ignore[call-overload]
-        means = [np.mean([float(x[key]) for x in sel if x["episode"] == e])  # type: ignore[arg-type]
-                 for e in eps]
-        se = np.std(means, ddof=1) / np.sqrt(len(eps)) if len(eps) > 1 else float("nan")
-        return f"{np.mean([float(x[key]) for x in sel]):.4g} ± {se:.2g}"  # type: ignore[arg-type]
+        """The mean of ``key`` over the snapshots +- its standard error clustered by episode:
+        sqrt(E / (E - 1) * sum_e (sum of the deviations from the mean in episode e)^2) / N,
+        for N snapshots from E episodes (the plain standard error when each episode gives
+        one snapshot)."""
+        x = np.array([float(r[key]) for r in sel])  # type: ignore[arg-type]
+        ep = np.array([int(r["episode"]) for r in sel])  # type: ignore[call-overload]
+        groups = np.unique(ep)
+        dev = np.array([np.sum(x[ep == e] - x.mean()) for e in groups])
+        n_e = groups.size
+        se = (np.sqrt(n_e / (n_e - 1) * np.sum(dev**2)) / x.size if n_e > 1
+              else float("nan"))
+        return f"{x.mean():.4g} ± {se:.2g}"
 
     spread, level = [], []
     for r in (0, 1):
@@ -237,10 +243,12 @@ def main(argv: list[str] | None = None) -> int:
              f"sigma_aleatoric at the snapshots beside (it models the stochastic policy's "
              f"soft return over an unbounded horizon, a different quantity); ± the standard "
              f"error over the episodes the snapshots are of (at most {args.per_episode or 'any'} "
-             f"of a region an episode). A restored state repeated the original's next step "
-             f"(no gust) at {checked} of {sum(map(len, snaps.values()))} snapshots, to "
-             f"{restore_err:.1e} in the observation. Made by `studies/return_spread.py` (its "
-             f"docstring gives the conditions).", "",
+             f"of a region an episode). "
+             + (f"A restored state repeated the original's next step (no gust) at {checked} of "
+                f"{sum(map(len, snaps.values()))} snapshots, to {restore_err:.1e} in the "
+                "observation." if checked else "The restore was not checked: no snapshot was "
+                "followed by a step without a gust.")
+             + " Made by `studies/return_spread.py` (its docstring gives the conditions).", "",
              *markdown_table(["start state", "snapshots", "episodes", "t",
                               *[f"std, {c}" for c in names], "critics' sigma_aleatoric"],
                              spread, right_from=1),

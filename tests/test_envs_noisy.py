@@ -291,4 +291,4 @@ def test_return_spread_restores_branches_and_caps_snapshots_per_episode(tmp_path
     capsys.readouterr()
     with pytest.raises(SystemExit) as err:
         mod.main([*args, "--rollouts", "51"])
-    assert err.value.code == 2 and "--rollouts must be in 1..50" in capsys.readouterr().err
+    assert err.value.code == 2 and "--rollouts must be in 2..50" in capsys.readouterr().err

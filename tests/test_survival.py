@@ -237,6 +237,16 @@ def test_training_needs_summary_json_and_envs_without_goal_write_no_survival(tmp
     names = {p.name for p in (tmp_path / "out1").iterdir()}
     assert {"survival.md", "survival.csv"} <= names and not {"logrank.md", "logrank.csv"} & names
     assert "Log-rank" not in capsys.readouterr().out
+    # ... and into a folder where an earlier study's pairwise tables lie: they go, with a note
+    two = tmp_path / "out2"
+    assert main(["table", str(_study(tmp_path / "two")), "--out", str(two), "--reps", "20"]) == 0
+    assert (two / "logrank.md").is_file()
+    capsys.readouterr()
+    assert main(["table", str(one), "--out", str(two), "--reps", "20"]) == 0
+    assert not (two / "logrank.md").exists() and not (two / "logrank.csv").exists()
+    err = capsys.readouterr().err  # two algorithms there, one here: no separation either
+    assert "removed separation.md, separation.csv, logrank.md, logrank.csv" in err
+    assert (two / "results.md").is_file() and (two / "survival.md").is_file()
 
 
 def test_plot_frg_writes_png_and_pdf(tmp_path, capsys):

@@ -239,6 +239,24 @@ def test_eta_counts_the_epochs_done_in_this_invocation_not_the_runs(tmp_path, ca
     assert state.eta_s() == pytest.approx(450.0, rel=1e-3)
     err = capsys.readouterr().err
     assert "| ETA 0:07:30" in err or "| ETA 0:07:31" in err, err
+    # A run that goes back (resumed from an earlier checkpoint, or restarted) counts from there:
+    # run_b was at 2 when the sweep started, restarts and reaches 1; run_c fails after 1
+    # (its work counts as done, none of it as left). Done: 2 (run_a) + 1 + 1 = 4 epochs in
+    # 100 s; left: run_b 2 + run_d 3 = 5 epochs: ETA 125 s.
+    run_b, run_c, run_d = RUN_IDS[1:]
+    for rid in (run_b, run_c):
+        (tmp_path / "runs" / rid).mkdir(parents=True)
+    (tmp_path / "runs" / run_b / "metrics.csv").write_text("epoch,env_steps\n1,100\n2,200\n")
+    state = SweepState(tmp_path, spec, lib.expand(spec), None, "local", quiet=False,
+                       source=None)
+    state.reporter.t0 = time.monotonic() - 100.0
+    (tmp_path / "runs" / run_b / "metrics.csv").write_text("epoch,env_steps\n")
+    assert state.eta_s() is None  # run_b went back to 0: nothing done since
+    (tmp_path / "runs" / run_b / "metrics.csv").write_text("epoch,env_steps\n1,100\n")
+    (tmp_path / "runs" / run_c / "metrics.csv").write_text("epoch,env_steps\n1,100\n")
+    state.index["runs"][run_a]["status"] = "done"
+    state.index["runs"][run_c]["status"] = "failed"
+    assert state.eta_s() == pytest.approx(125.0, rel=1e-3)
 
 
 def test_the_cli_module_imports_nothing_heavy_at_module_level():

@@ -70,6 +70,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="seed of the bootstrap's random generator (default: 0)")
 
 
+CONDITIONAL = tuple(f"{name}.{ext}" for name in ("iqm", "pi", "separation", "survival",
+                                                 "logrank") for ext in ("md", "csv"))
+"""Tables written only where the study (or rliable, scipy) allows: one left in --out by an
+earlier run that this run does not write is removed, so that no stale table sits beside
+fresh ones. (results.* follow --format, the user's choice, and are never removed.)"""
+
+
 def main(args: argparse.Namespace) -> int:
     from ovde.analysis import collect, tables
     from ovde.config import ConfigError
@@ -128,6 +135,9 @@ def main(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         for name, content in text.items():
             (out / name).write_text(content)
+        stale = [name for name in CONDITIONAL if name not in text and (out / name).is_file()]
+        for name in stale:
+            (out / name).unlink()
     print(tables.results_markdown(rows, args.spread, args.last))
     if "pi.md" in text:
         print(text["iqm.md"])
@@ -146,5 +156,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"ovde: note: {note}", file=sys.stderr)
     for path in study.skipped:
         print(f"ovde: note: {path} has no finished epoch yet; left out", file=sys.stderr)
+    if stale:
+        print(f"ovde: note: removed {', '.join(stale)} from {out}: an earlier run wrote them, "
+              "and this study gives none", file=sys.stderr)
     print(f"ovde: wrote {', '.join(text)} to {out} ({len(study.runs)} runs)", file=sys.stderr)
     return 0

@@ -80,7 +80,7 @@ class SweepState:
         self._count()
         self.reporter = Reporter(len(runs), len(self.skipped), quiet)
         self._last_write = 0.0
-        self._epochs0 = {run_id: self._epochs_done(run_id) for run_id in runs}
+        self._steps0 = {run_id: self._steps_done(run_id) for run_id in runs}
 
     def run_dir(self, run_id: str) -> Path:
         return self.dir / RUNS / run_id
@@ -142,23 +142,30 @@ class SweepState:
         cfg = self.plans[run_id].config
         return progress_line(run_id, last_epoch(self.run_dir(run_id) / "metrics.csv"), cfg.epochs)
 
-    def _epochs_done(self, run_id: str) -> int:
-        """A run's epochs done: all when it is done, else its metrics.csv's last epoch."""
+    def _steps_done(self, run_id: str) -> int:
+        """A run's env steps done: all when it is done, else those of its metrics.csv's last
+        epoch."""
+        cfg = self.plans[run_id].config
         if self.index["runs"][run_id]["status"] == "done":
-            return self.plans[run_id].config.epochs
-        return last_epoch(self.run_dir(run_id) / "metrics.csv") or 0
+            return cfg.total_steps
+        epoch = last_epoch(self.run_dir(run_id) / "metrics.csv") or 0
+        return min(epoch * cfg.steps_per_epoch, cfg.total_steps)
 
     def eta_s(self) -> float | None:
-        """Seconds left at this invocation's pace: its elapsed time times the epochs left in
-        the runs pending or running over the epochs done since it started (a resumed run's
-        earlier epochs count as neither, so one that resumes near its end does not make the
-        rest look quick); None before any epoch is done."""
+        """Seconds left at this invocation's pace: its elapsed time times the env steps left
+        in the runs pending or running over the env steps done since it started. A resumed
+        run's earlier steps count as neither, so one that resumes near its end does not make
+        the rest look quick; a run that went back (to its last checkpoint, or to the start)
+        counts from where it went back to. Steps, not epochs, so that runs of other epoch
+        sizes mix; warm-up steps are cheaper than learning ones, so a fresh sweep's first
+        estimates are low. None before any step is done."""
         done = left = 0
         for run_id, r in self.index["runs"].items():
-            e = self._epochs_done(run_id)
-            done += e - self._epochs0[run_id]
+            n = self._steps_done(run_id)
+            self._steps0[run_id] = min(self._steps0[run_id], n)
+            done += n - self._steps0[run_id]
             if r["status"] in ("pending", "running"):
-                left += self.plans[run_id].config.epochs - e
+                left += self.plans[run_id].config.total_steps - n
         if done <= 0:
             return None
         return (time.monotonic() - self.reporter.t0) * left / done
