@@ -259,6 +259,26 @@ def test_eta_counts_the_epochs_done_in_this_invocation_not_the_runs(tmp_path, ca
     assert state.eta_s() == pytest.approx(125.0, rel=1e-3)
 
 
+def test_the_bar_shows_the_sweeps_eta_not_tqdms(monkeypatch, capsys):
+    # On a terminal, tqdm's own "remaining" would divide by runs finished since the start;
+    # the bar drops it and carries the sweep's estimate in its postfix.
+    import sys
+
+    from ovde.sweep.report import Reporter
+
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    rep = Reporter(total=4, initial=1, quiet=False)
+    assert rep.bar is not None
+    counts = {"done": 2, "running": 1, "failed": 0, "pending": 1}
+    rep.finished("done    run_a  final eval return 0.00  wall 1.0 s", counts, 450.0)
+    rep.bar.refresh()
+    rep.close()
+    cap = capsys.readouterr()
+    assert "done    run_a" in cap.out
+    last = cap.err.replace("\r", "\n").strip().splitlines()[-1]
+    assert "2/4" in last and "ETA 0:07:30" in last and "<" not in last, last
+
+
 def test_the_cli_module_imports_nothing_heavy_at_module_level():
     tree = ast.parse(Path(importlib.import_module("ovde.commands.sweep").__file__).read_text())
     names = set()

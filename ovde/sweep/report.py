@@ -24,20 +24,26 @@ class Reporter:
         self.total, self.initial, self.t0 = total, initial, time.monotonic()
         self.heartbeat_s = HEARTBEAT_S if heartbeat_s is None else heartbeat_s
         self._last_beat = self.t0
+        self._eta = "?"
         self.bar = None
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
 
+            # tqdm's own "remaining" divides by the runs finished since the start, which a
+            # resumed run near its end makes far too short: the postfix carries eta_text's.
             self.bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr,
-                            dynamic_ncols=True, desc="sweep")
+                            dynamic_ncols=True, desc="sweep",
+                            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
 
     def status(self, counts: dict[str, int]) -> str:
         return (f"{counts['done']} done, {counts['running']} running, "
                 f"{counts['failed']} failed, {counts['pending']} pending")
 
-    def update(self, counts: dict[str, int]) -> None:
+    def update(self, counts: dict[str, int], eta_s: float | None = None) -> None:
         if self.bar is not None:
-            self.bar.set_postfix_str(self.status(counts), refresh=False)
+            if eta_s is not None:
+                self._eta = eta_text(eta_s)
+            self.bar.set_postfix_str(f"{self.status(counts)}, ETA {self._eta}", refresh=False)
             self.bar.n = counts["done"] + counts["failed"]
             self.bar.refresh()
 
@@ -59,20 +65,23 @@ class Reporter:
             return
         if self.bar is not None:
             self.bar.write(line, file=sys.stdout)
-            self.update(counts)
+            self.update(counts, eta_s)
             return
         print(line, flush=True)
         n = counts["done"] + counts["failed"]
-        eta = "?"
-        if eta_s is not None:
-            left = int(eta_s)
-            eta = f"{left // 3600}:{left % 3600 // 60:02d}:{left % 60:02d}"
+        eta = "?" if eta_s is None else eta_text(eta_s)
         print(f"[ovde sweep] {n}/{self.total} | {self.status(counts)} | ETA {eta}",
               file=sys.stderr, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def eta_text(seconds: float) -> str:
+    """``h:mm:ss``."""
+    left = int(seconds)
+    return f"{left // 3600}:{left % 3600 // 60:02d}:{left % 60:02d}"
 
 
 def result_line(r: dict[str, Any]) -> str:

@@ -182,9 +182,8 @@ class SweepState:
             err_dir.mkdir(exist_ok=True)
             (err_dir / f"{result['run_id']}.txt").write_text(result["traceback"])
         self.write()
-        plain = not self.reporter.quiet and self.reporter.bar is None
         self.reporter.finished(result_line(result), self.index["counts"],
-                               self.eta_s() if plain else None)
+                               None if self.reporter.quiet else self.eta_s())
 
     def fail(self, run_id: str, error: str) -> None:
         self.finish({"run_id": run_id, "status": "failed", "error": error, "end": now()})
