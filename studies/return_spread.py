@@ -56,6 +56,7 @@ import torch
 import ovde.envs  # noqa: F401  (registers the ovde/ ids)
 from ovde.analysis.inspect import action_values, load_run, policy_mean_action
 from ovde.analysis.report import markdown_table
+from ovde.config import ConfigError
 
 
 def conditions(noise_var: tuple[float, float], noise_prob: float, extra: list[float]
@@ -95,7 +96,11 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--rollouts must be in 2..50 (a std over rollouts) and --per-region in 1..100 "
                 "(the noise streams 10000 (seed + 1) + 100 snapshot + 50 region + rollout "
                 "would collide)")
-    run = load_run(args.run)
+    try:
+        run = load_run(args.run)
+    except ConfigError as exc:  # no such run, no checkpoint: one line, not a traceback
+        print(f"return_spread.py: {exc}", file=sys.stderr)
+        return 2
     cfg = run.config
     noise = getattr(run.env.unwrapped, "noise", None)
     if noise is None:

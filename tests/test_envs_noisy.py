@@ -292,3 +292,5 @@ def test_return_spread_restores_branches_and_caps_snapshots_per_episode(tmp_path
     with pytest.raises(SystemExit) as err:
         mod.main([*args, "--rollouts", "51"])
     assert err.value.code == 2 and "--rollouts must be in 2..50" in capsys.readouterr().err
+    assert mod.main([str(tmp_path / "no_such_run")]) == 2
+    assert "no such run directory" in capsys.readouterr().err
