@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import re
+import select
 import sys
 
 import pytest
@@ -54,7 +55,12 @@ def test_the_bar_shows_on_a_terminal_that_reports_no_size():
         p.update(500, 5, 1.25)
         p.close()
         stream.flush()
-        out = os.read(master, 65536).decode(errors="replace")
+        # The kernel hands the slave's writes to the master asynchronously: one read can come
+        # before the later writes have arrived (seen on a loaded machine). Read until the text
+        # is there or nothing more comes within 5 s.
+        out = ""
+        while "500/1000" not in out and select.select([master], [], [], 5.0)[0]:
+            out += os.read(master, 65536).decode(errors="replace")
     finally:
         os.close(master)
         os.close(slave)
