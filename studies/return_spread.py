@@ -145,9 +145,6 @@ def main(argv: list[str] | None = None) -> int:
                 new[4] = (a, obs.copy())
             if term or trunc:
                 break
-            if all(len(snaps[q]) >= args.per_region
-                   or (args.per_episode and taken[q] >= args.per_episode) for q in (0, 1)):
-                break  # this episode can give no more snapshots (the next reset reseeds all)
         episode += 1
     if min(len(v) for v in snaps.values()) < args.per_region:
         print(f"found only {[len(v) for v in snaps.values()]} snapshots of regions 0, 1 in "

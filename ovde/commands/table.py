@@ -147,8 +147,9 @@ def main(args: argparse.Namespace) -> int:
     if "survival.md" in text:
         if "pi.md" in text:
             print()
-        print(text["survival.md"], end="" if "logrank.md" not in text else "\n")
+        print(text["survival.md"], end="")
         if "logrank.md" in text:
+            print()
             print(text["logrank.md"], end="")
     if no_scipy:
         print(f"ovde: note: {no_scipy}", file=sys.stderr)

@@ -21,7 +21,7 @@ class Reporter:
     def __init__(self, total: int, initial: int, quiet: bool,
                  heartbeat_s: float | None = None) -> None:
         self.quiet = quiet
-        self.total, self.initial, self.t0 = total, initial, time.monotonic()
+        self.total, self.t0 = total, time.monotonic()
         self.heartbeat_s = HEARTBEAT_S if heartbeat_s is None else heartbeat_s
         self._last_beat = self.t0
         self._eta = "?"
