@@ -1,0 +1,154 @@
+"""Where a study's behaviour actions sat in the action box, window by window of its replay buffer.
+
+    .venv/bin/python studies/buffer_actions.py studies/gridchaos_E_1250
+
+For every finished run below the study that still has its checkpoints (``checkpointed_runs``),
+reads the replay buffer of its newest checkpoint in the order the steps were taken
+(``replay_in_time_order``: a full buffer holds the last ``buffer_size`` steps) and cuts it into
+windows of ``--window`` env steps. Per window:
+
+- ``saturated``: the share of stored actions with some coordinate at the box's edge
+  (|a_i| > ``--edge`` in the policy's [-1, 1] units); ``corner``: the share with every
+  coordinate there;
+- ``q_buffer`` and ``q_policy``: the critics' mean Q (over both critics' quantiles) at the
+  window's states, at the stored actions and at the policy's mean action tanh(mu_T(s)). The
+  critic is trained at the first and bootstraps near the second;
+- ``policy_saturated``: the share of the window's states where that mean action is at the
+  edge; ``gap``: the mean Euclidean distance between the stored action and it. Both use the
+  checkpoint's policy, not the one that acted.
+
+Per run, from its metrics.csv: the first epoch at which the training batches' mean Q
+(``q_mean``) exceeded ``--q-limit`` (the divergence as docs/reproduction.md counts it; nan if
+never), and the first window start at which ``saturated`` exceeded one half.
+
+The question (issue 22's candidate, docs/reproduction.md): does the critic diverge once the
+behaviour actions leave the policy's support for the edges of the box, and do the runs whose
+critics stay bounded keep their actions inside? Writes STUDY/buffer_actions.md and .csv. A
+pure function of the checkpoints and metrics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ovde.analysis.inspect import (
+    checkpointed_runs,
+    load_run,
+    policy_mean_action,
+    replay_in_time_order,
+)
+from ovde.analysis.report import fmt_cell, markdown_table, setting_of
+
+
+def edge_shares(actions: np.ndarray, window: int, edge: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per consecutive window of ``window`` rows of ``actions`` [T, A] (the last one may be
+    shorter): the share of rows with any |a_i| > edge, and the share with all |a_i| > edge."""
+    if actions.ndim != 2 or window < 1:
+        raise ValueError(f"actions [T, A] and window >= 1; got {actions.shape} and {window}")
+    at = np.abs(actions) > edge
+    starts = range(0, len(actions), window)
+    return (np.array([at[i:i + window].any(1).mean() for i in starts]),
+            np.array([at[i:i + window].all(1).mean() for i in starts]))
+
+
+def first_epoch_over(metrics: Path, column: str, limit: float) -> float:
+    """The first ``epoch`` of a metrics.csv whose ``column`` exceeds ``limit`` (nan: never)."""
+    with metrics.open() as fh:
+        for row in csv.DictReader(fh):
+            v = row.get(column, "")
+            if v not in ("", "nan") and float(v) > limit:
+                return float(row["epoch"])
+    return math.nan
+
+
+def run_rows(run_dir: Path, window: int, edge: float, q_limit: float
+             ) -> list[dict[str, object]]:
+    run = load_run(run_dir)
+    timed = replay_in_time_order(run.state["replay"])
+    obs, act = timed["obs"], timed["action"]
+    sat, corner = edge_shares(act, window, edge)
+    spe = run.config.steps_per_epoch
+    first_step = run.env_steps - len(act)  # env steps before the buffer's oldest stored step
+    onset = first_epoch_over(run_dir / "metrics.csv", "q_mean", q_limit)
+    over = np.flatnonzero(sat > 0.5)
+    sat_onset = (first_step + int(over[0]) * window) / spe if len(over) else math.nan
+    rows = []
+    for w, i in enumerate(range(0, len(act), window)):
+        o = torch.as_tensor(obs[i:i + window], dtype=torch.float32)
+        a = torch.as_tensor(act[i:i + window], dtype=torch.float32)
+        pa = policy_mean_action(run.actor, o)
+        with torch.no_grad():
+            q_buf = run.critic(o, a).mean().item()
+            q_pol = run.critic(o, pa).mean().item()
+        pol_sat = (pa.abs() > edge).any(1).double().mean().item()
+        gap = (a - pa).norm(dim=1).mean().item()
+        rows.append({"algo": setting_of(run_dir, run.config.algo), "env": run.config.env_id,
+                     "seed": run.config.seed,
+                     "epochs": f"{(first_step + i) / spe:g}-{(first_step + i + len(o)) / spe:g}",
+                     "saturated": float(sat[w]), "corner": float(corner[w]),
+                     "policy_saturated": pol_sat, "gap": gap,
+                     "q_buffer": q_buf, "q_policy": q_pol,
+                     "q_diverged_at": onset, "saturated_at": sat_onset})
+    return rows
+
+
+def report_lines(rows: list[dict[str, object]], window: int, edge: float, q_limit: float
+                 ) -> list[str]:
+    runs: dict[tuple[object, object, object], list[dict[str, object]]] = {}
+    for r in rows:
+        runs.setdefault((r["algo"], r["env"], r["seed"]), []).append(r)
+    per_run = [[str(a), str(e), str(s), fmt_cell(rs[0]["saturated_at"]),
+                fmt_cell(rs[0]["q_diverged_at"]),
+                fmt_cell(max(float(x["saturated"]) for x in rs)),  # type: ignore[arg-type]
+                fmt_cell(rs[-1]["q_buffer"]), fmt_cell(rs[-1]["q_policy"])]
+               for (a, e, s), rs in runs.items()]
+    cols = ["algo", "env", "seed", "epochs", "saturated", "corner", "policy_saturated", "gap",
+            "q_buffer", "q_policy"]
+    return [f"Per run: the first epoch whose buffer window of {window} steps has more than half "
+            f"its actions at the box's edge (some |a_i| > {edge:g}), the first epoch at which "
+            f"the training batches' mean Q exceeded {q_limit:g} (metrics.csv's q_mean), the "
+            "largest window share at the edge, and the newest window's mean Q at the stored "
+            "actions and at the policy's mean action. Made by `studies/buffer_actions.py` from "
+            "the runs' last checkpoints (the buffer holds the last buffer_size steps).", "",
+            *markdown_table(["algorithm", "env", "seed", "saturated from", "Q over limit from",
+                             "max saturated", "q_buffer (newest)", "q_policy (newest)"],
+                            per_run, right_from=3),
+            "", "Per window:", "",
+            *markdown_table(cols, [[fmt_cell(r[k]) for k in cols] for r in rows])]
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("study", type=Path)
+    p.add_argument("--window", type=int, default=10_000, help="env steps a window (10000)")
+    p.add_argument("--edge", type=float, default=0.99, help="|a_i| above this is the edge")
+    p.add_argument("--q-limit", type=float, default=200.0,
+                   help="mean Q above this counts as diverged (200, docs/reproduction.md)")
+    args = p.parse_args(argv)
+    if args.window < 1 or not 0.0 < args.edge < 1.0:
+        p.error("--window must be >= 1 and --edge in (0, 1)")
+    runs = checkpointed_runs(args.study)
+    if not runs:
+        print(f"{args.study}: no finished runs with checkpoints", file=sys.stderr)
+        return 2
+    torch.set_num_threads(1)
+    rows = [row for r in runs for row in run_rows(r, args.window, args.edge, args.q_limit)]
+    with (args.study / "buffer_actions.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    lines = report_lines(rows, args.window, args.edge, args.q_limit)
+    (args.study / "buffer_actions.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines[:lines.index("Per window:") - 1]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
