@@ -46,6 +46,9 @@ from ovde.analysis.inspect import (
 )
 from ovde.analysis.report import fmt_cell, markdown_table, setting_of
 
+COLS = ("algo", "env", "seed", "epochs", "saturated", "corner", "policy_saturated", "gap",
+        "q_buffer", "q_policy", "saturated_at", "q_diverged_at")
+
 
 def edge_shares(actions: np.ndarray, window: int, edge: float) -> tuple[np.ndarray, np.ndarray]:
     """Per consecutive window of ``window`` rows of ``actions`` [T, A] (the last one may be
@@ -58,11 +61,25 @@ def edge_shares(actions: np.ndarray, window: int, edge: float) -> tuple[np.ndarr
             np.array([at[i:i + window].all(1).mean() for i in starts]))
 
 
+def window_epochs(env_steps: int, stored: int, window: int, steps_per_epoch: int
+                  ) -> list[tuple[float, float]]:
+    """The (start, end) epoch of each window of a buffer holding the last ``stored`` of a
+    run's ``env_steps`` steps in time order (the oldest stored step is env step
+    ``env_steps - stored + 1``, so a window's start is the epochs completed before it)."""
+    first = env_steps - stored
+    return [((first + i) / steps_per_epoch, (first + min(i + window, stored)) / steps_per_epoch)
+            for i in range(0, stored, window)]
+
+
 def first_epoch_over(metrics: Path, column: str, limit: float) -> float:
-    """The first ``epoch`` of a metrics.csv whose ``column`` exceeds ``limit`` (nan: never)."""
+    """The first ``epoch`` of a metrics.csv whose ``column`` exceeds ``limit`` (nan: never; a
+    nan value never counts). A metrics.csv without the column is an error, not a "never"."""
     with metrics.open() as fh:
-        for row in csv.DictReader(fh):
-            v = row.get(column, "")
+        reader = csv.DictReader(fh)
+        if column not in (reader.fieldnames or []):
+            raise SystemExit(f"{metrics}: no column {column!r}")
+        for row in reader:
+            v = row[column]
             if v not in ("", "nan") and float(v) > limit:
                 return float(row["epoch"])
     return math.nan
@@ -74,11 +91,10 @@ def run_rows(run_dir: Path, window: int, edge: float, q_limit: float
     timed = replay_in_time_order(run.state["replay"])
     obs, act = timed["obs"], timed["action"]
     sat, corner = edge_shares(act, window, edge)
-    spe = run.config.steps_per_epoch
-    first_step = run.env_steps - len(act)  # env steps before the buffer's oldest stored step
+    epochs = window_epochs(run.env_steps, len(act), window, run.config.steps_per_epoch)
     onset = first_epoch_over(run_dir / "metrics.csv", "q_mean", q_limit)
     over = np.flatnonzero(sat > 0.5)
-    sat_onset = (first_step + int(over[0]) * window) / spe if len(over) else math.nan
+    sat_onset = epochs[int(over[0])][0] if len(over) else math.nan
     rows = []
     for w, i in enumerate(range(0, len(act), window)):
         o = torch.as_tensor(obs[i:i + window], dtype=torch.float32)
@@ -87,39 +103,43 @@ def run_rows(run_dir: Path, window: int, edge: float, q_limit: float
         with torch.no_grad():
             q_buf = run.critic(o, a).mean().item()
             q_pol = run.critic(o, pa).mean().item()
-        pol_sat = (pa.abs() > edge).any(1).double().mean().item()
-        gap = (a - pa).norm(dim=1).mean().item()
         rows.append({"algo": setting_of(run_dir, run.config.algo), "env": run.config.env_id,
-                     "seed": run.config.seed,
-                     "epochs": f"{(first_step + i) / spe:g}-{(first_step + i + len(o)) / spe:g}",
+                     "seed": run.config.seed, "epochs": f"{epochs[w][0]:g}-{epochs[w][1]:g}",
                      "saturated": float(sat[w]), "corner": float(corner[w]),
-                     "policy_saturated": pol_sat, "gap": gap,
+                     "policy_saturated": (pa.abs() > edge).any(1).double().mean().item(),
+                     "gap": (a - pa).norm(dim=1).mean().item(),
                      "q_buffer": q_buf, "q_policy": q_pol,
-                     "q_diverged_at": onset, "saturated_at": sat_onset})
+                     "saturated_at": sat_onset, "q_diverged_at": onset})
     return rows
 
 
 def report_lines(rows: list[dict[str, object]], window: int, edge: float, q_limit: float
                  ) -> list[str]:
+    """buffer_actions.md's lines: one summary row per run, then every window's row."""
     runs: dict[tuple[object, object, object], list[dict[str, object]]] = {}
     for r in rows:
         runs.setdefault((r["algo"], r["env"], r["seed"]), []).append(r)
+
+    def peak(rs: list[dict[str, object]], k: str) -> str:
+        return fmt_cell(max(float(x[k]) for x in rs))  # type: ignore[arg-type]
+
     per_run = [[str(a), str(e), str(s), fmt_cell(rs[0]["saturated_at"]),
-                fmt_cell(rs[0]["q_diverged_at"]),
-                fmt_cell(max(float(x["saturated"]) for x in rs)),  # type: ignore[arg-type]
+                fmt_cell(rs[0]["q_diverged_at"]), peak(rs, "saturated"), peak(rs, "corner"),
                 fmt_cell(rs[-1]["q_buffer"]), fmt_cell(rs[-1]["q_policy"])]
                for (a, e, s), rs in runs.items()]
-    cols = ["algo", "env", "seed", "epochs", "saturated", "corner", "policy_saturated", "gap",
-            "q_buffer", "q_policy"]
-    return [f"Per run: the first epoch whose buffer window of {window} steps has more than half "
-            f"its actions at the box's edge (some |a_i| > {edge:g}), the first epoch at which "
-            f"the training batches' mean Q exceeded {q_limit:g} (metrics.csv's q_mean), the "
-            "largest window share at the edge, and the newest window's mean Q at the stored "
-            "actions and at the policy's mean action. Made by `studies/buffer_actions.py` from "
-            "the runs' last checkpoints (the buffer holds the last buffer_size steps).", "",
+    cols = list(COLS[:-2])
+    return [f"Per run: the start epoch of the first buffer window of {window} steps with more "
+            f"than half its actions at the box's edge (some |a_i| > {edge:g}); the first epoch "
+            f"(metrics.csv's, counted from 1) at which the training batches' mean Q exceeded "
+            f"{q_limit:g} (q_mean; nan: never); the largest window shares at the edge and at a "
+            "corner (every |a_i| there); and the newest window's mean Q at the stored actions "
+            "and at the policy's mean action. Made by `studies/buffer_actions.py` from each "
+            "run's last checkpoint: its buffer holds the last buffer_size steps, and every "
+            "window's Q, gap and policy_saturated come from that checkpoint's networks, not "
+            "from those that acted then.", "",
             *markdown_table(["algorithm", "env", "seed", "saturated from", "Q over limit from",
-                             "max saturated", "q_buffer (newest)", "q_policy (newest)"],
-                            per_run, right_from=3),
+                             "max saturated", "max corner", "q_buffer (newest)",
+                             "q_policy (newest)"], per_run, right_from=3),
             "", "Per window:", "",
             *markdown_table(cols, [[fmt_cell(r[k]) for k in cols] for r in rows])]
 
@@ -141,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     rows = [row for r in runs for row in run_rows(r, args.window, args.edge, args.q_limit)]
     with (args.study / "buffer_actions.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w = csv.DictWriter(fh, fieldnames=COLS)
         w.writeheader()
         w.writerows(rows)
     lines = report_lines(rows, args.window, args.edge, args.q_limit)

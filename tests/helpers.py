@@ -11,6 +11,18 @@ from pathlib import Path
 GC = "ovde/GridChaos-v0"
 
 
+def study_script(name: str):  # type: ignore[no-untyped-def]
+    """A script of ``studies/`` (not a package), loaded from its file as a module."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parent.parent / "studies" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def one_error_line(err: str, *needles: str) -> str:
     """``err`` is exactly one line ``ovde: error: ...`` holding every needle, no traceback."""
     assert err.startswith("ovde: error:"), err

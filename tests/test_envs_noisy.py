@@ -10,12 +10,12 @@ import re
 import subprocess
 import sys
 import warnings
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from helpers import study_script
 
 import ovde  # noqa: F401  (registers the envs)
 from ovde.envs import NOISY_MUJOCO_IDS
@@ -211,12 +211,7 @@ def _pendulum_lqr_returns(noise_var, episodes: int = 8) -> list[float]:
     """Returns of ``studies/idp_controller.py``'s LQR controller (it knows the model: linearised
     about the upright state, the true MuJoCo state, actions clipped to [-1, 1]) on the noisy
     pendulum: the script docs/envs.md quotes, loaded from its file."""
-
-    path = Path(__file__).resolve().parent.parent / "studies" / "idp_controller.py"
-    spec = importlib.util.spec_from_file_location("idp_controller", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = study_script("idp_controller")
     if noise_var == (0.0, 0.0):
         return mod.run(mod.lqr_gain(), episodes, noise=False, seed=100)
     return mod.run(mod.lqr_gain(), episodes, noise=True, seed=100, noise_var=noise_var)
@@ -236,16 +231,6 @@ def test_pendulum_default_noise_lets_a_model_based_controller_reach_table_3() ->
     assert np.mean(_pendulum_lqr_returns(noise_var=(0.5, 0.1))) < 700
 
 
-def _study_script(name: str):
-    """A script of ``studies/``, loaded from its file."""
-    path = Path(__file__).resolve().parent.parent / "studies" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @needs_mujoco
 def test_return_spread_restores_branches_and_caps_snapshots_per_episode(tmp_path, capsys):
     """``studies/return_spread.py`` (docs/reproduction.md, issue 21) on a tiny N-Hopper run:
@@ -259,7 +244,7 @@ def test_return_spread_restores_branches_and_caps_snapshots_per_episode(tmp_path
     train(Config(algo="dsac", env_id="ovde/NoisyHopper-v0", env_kwargs={"horizon": 30},
                  total_steps=200, steps_per_epoch=100, learning_starts=100, batch_size=16,
                  hidden_sizes=(16, 16), n_quantiles=4, eval_episodes=1, torch_threads=1), run)
-    mod = _study_script("return_spread")
+    mod = study_script("return_spread")
     args = [str(run), "--per-region", "3", "--rollouts", "3", "--steps", "5", "--gap", "1",
             "--min-step", "1", "--per-episode", "1", "--episodes", "300"]
     assert mod.main(args) == 0

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from helpers import study_script
 
 import ovde
 from ovde import Config, ConfigError
@@ -492,47 +493,42 @@ def test_kept_checkpoint_of_a_run_is_in_its_manifest(runs):
 
 
 # -- studies/buffer_actions.py (docs/reproduction.md, issue 22's candidate) -------------------
-def _study_script(name: str):
-    import importlib.util
-
-    path = Path(__file__).resolve().parent.parent / "studies" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_buffer_actions_edge_shares_and_divergence_onset_by_hand(tmp_path):
-    mod = _study_script("buffer_actions")
+def test_buffer_actions_edge_shares_windows_and_divergence_onset_by_hand(tmp_path):
+    mod = study_script("buffer_actions")
     a = np.array([[0.995, 0.0], [0.5, -0.999], [-1.0, 1.0], [0.2, 0.3], [1.0, 0.0]])
     sat, corner = mod.edge_shares(a, 2, 0.99)
     np.testing.assert_allclose(sat, [1.0, 0.5, 1.0])  # windows of rows 0-1, 2-3, 4
     np.testing.assert_allclose(corner, [0.0, 0.5, 0.0])
     with pytest.raises(ValueError, match="actions"):
         mod.edge_shares(a[:, 0], 2, 0.99)
+    # the last 250 of 400 steps, windows of 100 steps, 100 steps an epoch
+    assert mod.window_epochs(400, 250, 100, 100) == [(1.5, 2.5), (2.5, 3.5), (3.5, 4.0)]
+    assert mod.window_epochs(135_000, 100_000, 10_000, 100)[0] == (350.0, 450.0)
     m = tmp_path / "metrics.csv"
     m.write_text("epoch,q_mean\n1,\n2,nan\n3,5\n4,250\n5,300\n")
     assert mod.first_epoch_over(m, "q_mean", 200.0) == 4.0
     assert math.isnan(mod.first_epoch_over(m, "q_mean", 1000.0))
+    with pytest.raises(SystemExit, match="no column 'critic_loss'"):
+        mod.first_epoch_over(m, "critic_loss", 1.0)
 
 
-def test_buffer_actions_on_a_real_run(runs, tmp_path, capsys):
-    import shutil
-
-    mod = _study_script("buffer_actions")
+def test_buffer_actions_on_a_real_run_whose_buffer_wrapped(tmp_path, capsys):
+    mod = study_script("buffer_actions")
     study = tmp_path / "study"
-    shutil.copytree(runs / "sweep" / "ovde_g", study / "runs" / "ovde_g")
+    ovde.train(Config(algo="dsac", **dict(TINY, buffer_size=250)), study / "runs" / "dsac")
     assert mod.main([str(study), "--window", "100"]) == 0
     with (study / "buffer_actions.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    replay = insp.load_run(study / "runs" / "ovde_g").state["replay"]
-    act = replay["action"][:int(replay["size"])].numpy()
-    assert len(act) == 400 and [r["epochs"] for r in rows] == ["0-1", "1-2", "2-3", "3-4"]
-    for r, i in zip(rows, range(0, 400, 100), strict=True):  # not wrapped: time order
-        assert float(r["saturated"]) == pytest.approx((np.abs(act[i:i + 100]) > 0.99)
-                                                      .any(1).mean())
+    replay = insp.load_run(study / "runs" / "dsac").state["replay"]
+    pos = int(replay["pos"])
+    assert int(replay["size"]) == 250 and pos == 400 % 250
+    act = torch.cat([replay["action"][pos:], replay["action"][:pos]]).numpy()  # oldest first
+    assert [r["epochs"] for r in rows] == ["1.5-2.5", "2.5-3.5", "3.5-4"]
+    for r, i in zip(rows, range(0, 250, 100), strict=True):
+        at = np.abs(act[i:i + 100]) > 0.99
+        assert float(r["saturated"]) == pytest.approx(at.any(1).mean())
+        assert float(r["corner"]) == pytest.approx(at.all(1).mean())
     assert all(math.isnan(float(r["q_diverged_at"])) for r in rows)  # no mean Q above 200
-    assert "| ovde_g |" in (study / "buffer_actions.md").read_text()
+    assert "| dsac |" in (study / "buffer_actions.md").read_text()
     assert mod.main([str(tmp_path / "empty")]) == 2
     assert "no finished runs with checkpoints" in capsys.readouterr().err

@@ -299,7 +299,8 @@ def checkpointed_runs(study: str | Path) -> list[Path]:
     ``study`` is one sweep directory or a folder of sweeps (at any depth); a run's checkpoints
     stay on the machine that ran it (they are never committed), so a study's committed copy
     has none. The study scripts that read checkpoints (``studies/by_region.py``,
-    ``studies/shift_direction.py``, ``studies/eval_stream.py``) find their runs with this."""
+    ``studies/shift_direction.py``, ``studies/eval_stream.py``, ``studies/buffer_actions.py``)
+    find their runs with this."""
     from ovde.checkpoint import MANIFEST
 
     return sorted(s.parent for s in Path(study).rglob("runs/*/summary.json")
