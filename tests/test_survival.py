@@ -283,3 +283,29 @@ def test_table_without_scipy_writes_the_rest_and_names_the_extra(tmp_path, capsy
     assert "pip install 'ovde[analysis]'" in cap.err
     assert not {"survival.md", "logrank.md"} & {p.name for p in out.iterdir()}
     assert "results.md" in {p.name for p in out.iterdir()}
+
+
+@pytest.mark.parametrize("kind", ["frg", "curves"])
+def test_legends_stay_inside_their_panels_with_long_algorithm_labels(tmp_path, monkeypatch,
+                                                                     kind):
+    """Labels that carry a setting ("ovde_g_full [explore_step=25, var_eps=1e-12, ...]") and
+    the survival counts are wrapped, so that a legend never runs past its panel into the next
+    (row S's committed runs: two panels side by side for frg)."""
+    from pathlib import Path
+
+    from ovde.analysis import figures
+
+    study = Path(__file__).resolve().parent.parent / "studies" / "gridchaos_S_1250"
+    drawn = []
+    monkeypatch.setattr(figures, "save_figure",
+                        lambda fig, out, **kw: drawn.append(fig) or [out.with_suffix(".png")])
+    draw = figures.plot_frg if kind == "frg" else figures.plot_curves
+    draw(collect.load_study(study), tmp_path / kind)
+    (fig,) = drawn
+    fig.tight_layout()
+    fig.canvas.draw()
+    axes = [ax for ax in fig.axes if ax.get_legend() is not None]
+    assert len(axes) == (2 if kind == "frg" else 1)
+    for ax in axes:
+        box, leg = ax.get_window_extent(), ax.get_legend().get_window_extent()
+        assert box.x0 - 1 <= leg.x0 and leg.x1 <= box.x1 + 1, (kind, box, leg)

@@ -56,6 +56,13 @@ def _title(ax: Any, text: str, width: int = 48) -> None:
     ax.set_title("\n".join(lines), fontsize=10)
 
 
+def _legend_label(text: str, width: int = 44) -> str:
+    """A legend entry wrapped at spaces to ``width`` characters (later lines indented), so
+    that long labels (an algorithm with its setting, the survival counts) keep the legend
+    inside its panel instead of running into the next."""
+    return textwrap.fill(text, width, break_long_words=False, subsequent_indent="  ")
+
+
 @dataclass(frozen=True)
 class Curve:
     """One algorithm's learning curve in one setting: mean and spread across seeds of the
@@ -122,7 +129,8 @@ def plot_curves(study: Study, out_base: Path, smooth: int = 10,
         for i, c in enumerate(panel):
             colour = f"C{i % 10}"
             ax.plot(c.epochs, c.mean, color=colour, lw=1.5,
-                    label=f"{c.algorithm} ({c.seeds} seed{'s' if c.seeds != 1 else ''})")
+                    label=_legend_label(
+                        f"{c.algorithm} ({c.seeds} seed{'s' if c.seeds != 1 else ''})"))
             if np.any(np.isfinite(c.spread)):
                 ax.fill_between(c.epochs, c.mean - c.spread, c.mean + c.spread,
                                 color=colour, alpha=0.2, lw=0)
@@ -222,7 +230,8 @@ def plot_sensitivity(study: Study, out_base: Path, key: str | None = None,
             xs = (np.asarray(ln.x, dtype=np.float64) if numeric
                   else np.array([categories.index(format_value(x)) for x in ln.x]))
             ax.errorbar(xs, ln.mean, yerr=np.nan_to_num(ln.spread, nan=0.0), marker="o",
-                        ms=4, capsize=3, lw=1.2, color=f"C{i % 10}", label=ln.algorithm)
+                        ms=4, capsize=3, lw=1.2, color=f"C{i % 10}",
+                        label=_legend_label(ln.algorithm))
         if not numeric:
             ax.set_xticks(range(len(categories)), categories)
         elif _log_axis(all_x):
@@ -396,8 +405,8 @@ def plot_frg(study: Study, out_base: Path) -> list[Path]:
             ys = np.concatenate([[1.0], km.survival, [km.survival[-1]]])
             # earlier lines thicker, so that curves lying on each other (all at 1) all show
             ax.step(xs, ys, where="post", color=colour, lw=1.2 + 1.0 * (len(group) - 1 - i),
-                    label=f"{r.algorithm} ({r.succeeded}/{r.times.size} succeeded, "
-                          f"median {survival.median_text(km)})")
+                    label=_legend_label(f"{r.algorithm} ({r.succeeded}/{r.times.size} "
+                                        f"succeeded, median {survival.median_text(km)})"))
             if km.censored_times.size:
                 ax.plot(km.censored_times, km.at(km.censored_times), "+", color=colour,
                         ms=10, mew=1.5)
@@ -410,7 +419,7 @@ def plot_frg(study: Study, out_base: Path) -> list[Path]:
         ax.set_xlabel("epoch (from the run's start, warm-up included)")
         ax.set_ylabel("share of seeds not yet successful")
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower left", fontsize=7)
+        ax.legend(loc="best", fontsize=7)
     fig.suptitle("First success: Kaplan-Meier estimate (scipy.stats.ecdf)\n+ : a run "
                  "censored there (never succeeded in its epochs)", fontsize=10)
     return save_figure(fig, out_base, tight_layout=True)
