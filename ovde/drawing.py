@@ -8,8 +8,17 @@ the user's pyplot backend and works without a display; it is imported on first u
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
+
+
+def wrap_text(text: str, width: int, indent: str = "") -> str:
+    """``text`` with each of its lines wrapped at spaces to ``width`` characters (the
+    continuation lines start with ``indent``): titles and legend entries that carry an
+    algorithm's setting would otherwise run into the next panel."""
+    return "\n".join(textwrap.fill(line, width, break_long_words=False,
+                                    subsequent_indent=indent) for line in text.split("\n"))
 
 
 def new_figure(size: tuple[float, float]) -> Any:

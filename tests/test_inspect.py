@@ -454,6 +454,25 @@ def test_plot_visits_puts_runs_side_by_side(runs, tmp_path, capsys):
         np.testing.assert_array_equal(got, expect)
 
 
+def test_visits_titles_with_long_labels_do_not_overlap(tmp_path, monkeypatch):
+    """A setting-qualified label (about 90 characters) wraps, so neighbouring panels' titles
+    keep apart (they ran into each other in row E's figure before)."""
+    from ovde.analysis import inspect_draw
+
+    drawn = []
+    monkeypatch.setattr(inspect_draw, "save_figure",
+                        lambda fig, out, **kw: drawn.append(fig) or [out.with_suffix(".png")])
+    label = "ovde_g_full [explore_step=25, var_eps=1e-12, var_floor=relative], seed {}"
+    panels = [(label.format(i), np.ones((10, 10))) for i in range(3)]
+    inspect_draw.plot_visits(panels, (-1.0, 1.0, -1.0, 1.0), tmp_path / "v", "visits")
+    (fig,) = drawn
+    fig.canvas.draw()
+    titles = [ax.title.get_window_extent() for ax in fig.axes if ax.get_title()]
+    assert len(titles) == 3
+    for left, right in zip(titles, titles[1:], strict=False):
+        assert left.x1 < right.x0, (left, right)
+
+
 def test_mujoco_style_actions_are_perturbations_of_the_mean(runs, tmp_path, capsys):
     run = runs / "pendulum"
     assert main(["inspect", str(run), "--figure", "actions", "--out", str(tmp_path)]) == 0

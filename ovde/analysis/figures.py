@@ -11,7 +11,6 @@ pyplot's global state.
 from __future__ import annotations
 
 import math
-import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +21,7 @@ import numpy as np
 from ovde.analysis.collect import Study, format_value, setting_label, short_key
 from ovde.analysis.tables import SPREADS, check_choice, default_metric, final_return, spread
 from ovde.config import ConfigError
-from ovde.drawing import panel_figure, save_figure
+from ovde.drawing import panel_figure, save_figure, wrap_text
 
 KINDS: tuple[str, ...] = ("curves", "sensitivity", "runtime", "visits", "frg")
 
@@ -52,15 +51,14 @@ def _spread_rows(stack: np.ndarray, kind: str) -> np.ndarray:
 def _title(ax: Any, text: str, width: int = 48) -> None:
     """A panel's title, each line wrapped at spaces to ``width`` characters so that the
     titles of side-by-side panels (long env ids and grid values) do not run into each other."""
-    lines = [textwrap.fill(line, width, break_long_words=False) for line in text.split("\n")]
-    ax.set_title("\n".join(lines), fontsize=10)
+    ax.set_title(wrap_text(text, width), fontsize=10)
 
 
 def _legend_label(text: str, width: int = 44) -> str:
     """A legend entry wrapped at spaces to ``width`` characters (later lines indented), so
     that long labels (an algorithm with its setting, the survival counts) keep the legend
     inside its panel instead of running into the next."""
-    return textwrap.fill(text, width, break_long_words=False, subsequent_indent="  ")
+    return wrap_text(text, width, indent="  ")
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ovde.drawing import new_figure, save_figure
+from ovde.drawing import new_figure, save_figure, wrap_text
 
 if TYPE_CHECKING:
     from ovde.analysis.inspect import ActionsData, MapData
@@ -171,6 +171,9 @@ def visits_csv(path: Path, panels: Sequence[tuple[str, np.ndarray]],
 
 
 VISIT_COLUMNS = 5
+VISIT_TITLE_WIDTH = 48
+"""A visits panel's title wraps at this many characters (a setting-qualified algorithm's
+label is about 90), so that the titles of neighbouring panels do not overlap."""
 
 
 def plot_visits(panels: Sequence[tuple[str, np.ndarray]], extent: Sequence[float],
@@ -187,7 +190,8 @@ def plot_visits(panels: Sequence[tuple[str, np.ndarray]], extent: Sequence[float
         ax = fig.add_subplot(rows, cols, i + 1)
         draw_heatmap(fig, ax, counts, extent, "visits", log=True, vmax=top)
         draw_map_features(ax, env_unwrapped, walls, goal)
-        ax.set_title(f"{name} ({int(counts.sum())} steps)", fontsize=9)
+        ax.set_title(wrap_text(f"{name} ({int(counts.sum())} steps)", VISIT_TITLE_WIDTH),
+                     fontsize=9)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     paths = save_figure(fig, out_base)
