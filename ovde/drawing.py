@@ -18,7 +18,8 @@ def wrap_text(text: str, width: int, indent: str = "") -> str:
     continuation lines start with ``indent``): titles and legend entries that carry an
     algorithm's setting would otherwise run into the next panel."""
     return "\n".join(textwrap.fill(line, width, break_long_words=False,
-                                    subsequent_indent=indent) for line in text.split("\n"))
+                                    break_on_hyphens=False, subsequent_indent=indent)
+                      for line in text.split("\n"))
 
 
 def new_figure(size: tuple[float, float]) -> Any:

@@ -17,9 +17,11 @@ windows of ``--window`` env steps. Per window:
   edge; ``gap``: the mean Euclidean distance between the stored action and it. Both use the
   checkpoint's policy, not the one that acted.
 
-Per run, from its metrics.csv: the first epoch at which the training batches' mean Q
-(``q_mean``) exceeded ``--q-limit`` (the divergence as docs/reproduction.md counts it; nan if
-never), and the first window start at which ``saturated`` exceeded one half.
+Per run (one row a run directory): the epoch at which its buffer starts (a saturation that
+the first window already shows may have begun before it); from its metrics.csv, the first
+epoch at which the training batches' mean Q (``q_mean``) exceeded ``--q-limit`` (the
+divergence as docs/reproduction.md counts it; nan if never); and the first window start at
+which ``saturated`` exceeded one half.
 
 The question (issue 22's candidate, docs/reproduction.md): does the critic diverge once the
 behaviour actions leave the policy's support for the edges of the box, and do the runs whose
@@ -46,7 +48,7 @@ from ovde.analysis.inspect import (
 )
 from ovde.analysis.report import fmt_cell, markdown_table, setting_of
 
-COLS = ("algo", "env", "seed", "epochs", "saturated", "corner", "policy_saturated", "gap",
+COLS = ("run", "algo", "env", "seed", "epochs", "saturated", "corner", "policy_saturated", "gap",
         "q_buffer", "q_policy", "saturated_at", "q_diverged_at")
 
 
@@ -103,7 +105,8 @@ def run_rows(run_dir: Path, window: int, edge: float, q_limit: float
         with torch.no_grad():
             q_buf = run.critic(o, a).mean().item()
             q_pol = run.critic(o, pa).mean().item()
-        rows.append({"algo": setting_of(run_dir, run.config.algo), "env": run.config.env_id,
+        rows.append({"run": run_dir.name, "algo": setting_of(run_dir, run.config.algo),
+                     "env": run.config.env_id,
                      "seed": run.config.seed, "epochs": f"{epochs[w][0]:g}-{epochs[w][1]:g}",
                      "saturated": float(sat[w]), "corner": float(corner[w]),
                      "policy_saturated": (pa.abs() > edge).any(1).double().mean().item(),
@@ -116,19 +119,22 @@ def run_rows(run_dir: Path, window: int, edge: float, q_limit: float
 def report_lines(rows: list[dict[str, object]], window: int, edge: float, q_limit: float
                  ) -> list[str]:
     """buffer_actions.md's lines: one summary row per run, then every window's row."""
-    runs: dict[tuple[object, object, object], list[dict[str, object]]] = {}
-    for r in rows:
-        runs.setdefault((r["algo"], r["env"], r["seed"]), []).append(r)
+    runs: dict[object, list[dict[str, object]]] = {}
+    for r in rows:  # by run directory: two rows' runs share algo, env id and seed
+        runs.setdefault(r["run"], []).append(r)
 
     def peak(rs: list[dict[str, object]], k: str) -> str:
         return fmt_cell(max(float(x[k]) for x in rs))  # type: ignore[arg-type]
 
-    per_run = [[str(a), str(e), str(s), fmt_cell(rs[0]["saturated_at"]),
+    per_run = [[str(name), str(rs[0]["algo"]), str(rs[0]["seed"]),
+                str(rs[0]["epochs"]).split("-")[0], fmt_cell(rs[0]["saturated_at"]),
                 fmt_cell(rs[0]["q_diverged_at"]), peak(rs, "saturated"), peak(rs, "corner"),
                 fmt_cell(rs[-1]["q_buffer"]), fmt_cell(rs[-1]["q_policy"])]
-               for (a, e, s), rs in runs.items()]
+               for name, rs in runs.items()]
     cols = list(COLS[:-2])
-    return [f"Per run: the start epoch of the first buffer window of {window} steps with more "
+    return [f"Per run: the epoch at which its buffer starts (the oldest stored step; a "
+            "saturation that the first window already shows may have begun earlier); the start "
+            f"epoch of the first buffer window of {window} steps with more "
             f"than half its actions at the box's edge (some |a_i| > {edge:g}); the first epoch "
             f"(metrics.csv's, counted from 1) at which the training batches' mean Q exceeded "
             f"{q_limit:g} (q_mean; nan: never); the largest window shares at the edge and at a "
@@ -137,9 +143,9 @@ def report_lines(rows: list[dict[str, object]], window: int, edge: float, q_limi
             "run's last checkpoint: its buffer holds the last buffer_size steps, and every "
             "window's Q, gap and policy_saturated come from that checkpoint's networks, not "
             "from those that acted then.", "",
-            *markdown_table(["algorithm", "env", "seed", "saturated from", "Q over limit from",
-                             "max saturated", "max corner", "q_buffer (newest)",
-                             "q_policy (newest)"], per_run, right_from=3),
+            *markdown_table(["run", "algorithm", "seed", "buffer from", "saturated from",
+                             "Q over limit from", "max saturated", "max corner",
+                             "q_buffer (newest)", "q_policy (newest)"], per_run, right_from=3),
             "", "Per window:", "",
             *markdown_table(cols, [[fmt_cell(r[k]) for k in cols] for r in rows])]
 
@@ -158,8 +164,12 @@ def main(argv: list[str] | None = None) -> int:
     if not runs:
         print(f"{args.study}: no finished runs with checkpoints", file=sys.stderr)
         return 2
-    torch.set_num_threads(1)
-    rows = [row for r in runs for row in run_rows(r, args.window, args.edge, args.q_limit)]
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small batches: one thread is fastest, and fair to a sweep
+    try:
+        rows = [row for r in runs for row in run_rows(r, args.window, args.edge, args.q_limit)]
+    finally:
+        torch.set_num_threads(threads)
     with (args.study / "buffer_actions.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLS)
         w.writeheader()

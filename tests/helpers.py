@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import sys
 from pathlib import Path
 
 GC = "ovde/GridChaos-v0"
@@ -19,6 +20,7 @@ def study_script(name: str):  # type: ignore[no-untyped-def]
     spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod  # as an import would: dataclasses and pickling look it up there
     spec.loader.exec_module(mod)
     return mod
 

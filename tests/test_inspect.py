@@ -548,6 +548,30 @@ def test_buffer_actions_on_a_real_run_whose_buffer_wrapped(tmp_path, capsys):
         assert float(r["saturated"]) == pytest.approx(at.any(1).mean())
         assert float(r["corner"]) == pytest.approx(at.all(1).mean())
     assert all(math.isnan(float(r["q_diverged_at"])) for r in rows)  # no mean Q above 200
-    assert "| dsac |" in (study / "buffer_actions.md").read_text()
+    # the first window's critic values and distances, by hand from the checkpoint's networks
+    run = insp.load_run(study / "runs" / "dsac")
+    obs = torch.cat([replay["obs"][pos:], replay["obs"][:pos]])[:100]
+    a = torch.as_tensor(act[:100])
+    with torch.no_grad():
+        mean_action = torch.tanh(run.actor(obs)[0])
+        assert float(rows[0]["q_buffer"]) == pytest.approx(run.critic(obs, a).mean().item(),
+                                                            rel=1e-5)
+        assert float(rows[0]["q_policy"]) == pytest.approx(
+            run.critic(obs, mean_action).mean().item(), rel=1e-5)
+    assert float(rows[0]["gap"]) == pytest.approx((a - mean_action).norm(dim=1).mean().item(),
+                                                  rel=1e-5)
+    md = (study / "buffer_actions.md").read_text()
+    assert "| dsac | dsac | 0 | 1.5 | nan | nan |" in md  # run, algo, seed, buffer from, ...
+    # an edge low enough that every action is at it: saturated from the first window's start
+    threads = torch.get_num_threads()
+    assert mod.main([str(study), "--window", "100", "--edge", "1e-9"]) == 0
+    assert torch.get_num_threads() == threads  # the script's one thread does not leak
+    with (study / "buffer_actions.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert {float(r["saturated_at"]) for r in rows} == {1.5}
+    assert "| dsac | dsac | 0 | 1.5 | 1.5 | nan | 1 |" in (study / "buffer_actions.md").read_text()
     assert mod.main([str(tmp_path / "empty")]) == 2
     assert "no finished runs with checkpoints" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        mod.main([str(study), "--edge", "1.5"])
+    assert exc.value.code == 2 and "--edge in (0, 1)" in capsys.readouterr().err

@@ -285,27 +285,56 @@ def test_table_without_scipy_writes_the_rest_and_names_the_extra(tmp_path, capsy
     assert "results.md" in {p.name for p in out.iterdir()}
 
 
-@pytest.mark.parametrize("kind", ["frg", "curves"])
+def _long_label_study(root):
+    """GridChaos S as row S's sweeps: dsac, doac, ovde_g and ovde_g_full, the last two at
+    settings that differ in three values, so that their labels carry them ("ovde_g_full
+    [explore_step=25, var_eps=1e-12, var_floor=relative]", about 60 characters); two seeds
+    each, one succeeding."""
+    settings = {"dsac": [{}], "doac": [{}],
+                "ovde_g": [{"ovd.explore_step": 0.05, "ovd.var_eps": 1e-6,
+                            "ovd.var_floor": "absolute"}],
+                "ovde_g_full": [{"ovd.explore_step": 25.0, "ovd.var_eps": 1e-12,
+                                 "ovd.var_floor": "relative"}]}
+    for algo, variants in settings.items():
+        for v, over in enumerate(variants):
+            for seed in (0, 1):
+                reached = [0.0] * 8
+                reached[3 + seed] = 0.2 if seed == 0 else 0.0
+                write_run(root / f"{algo}{v}_s{seed}", [0.0] * 8, algo=algo, seed=seed,
+                          env_kwargs={"noise": "S"}, reached=reached, **over,
+                          summary={"epochs": 8, "frg_epoch": 4 if seed == 0 else None,
+                                   "frg_train_epoch": None})
+    return root
+
+
+@pytest.mark.parametrize("kind", ["frg", "curves", "sensitivity"])
 def test_legends_stay_inside_their_panels_with_long_algorithm_labels(tmp_path, monkeypatch,
                                                                      kind):
-    """Labels that carry a setting ("ovde_g_full [explore_step=25, var_eps=1e-12, ...]") and
-    the survival counts are wrapped, so that a legend never runs past its panel into the next
-    (row S's committed runs: two panels side by side for frg)."""
-    from pathlib import Path
+    """Labels that carry a setting and the survival counts are wrapped, so that a legend
+    stays inside its panel instead of running into the next (two frg panels side by side)."""
+    import matplotlib
 
     from ovde.analysis import figures
 
-    study = Path(__file__).resolve().parent.parent / "studies" / "gridchaos_S_1250"
+    study = collect.load_study(_long_label_study(tmp_path / "study"))
     drawn = []
     monkeypatch.setattr(figures, "save_figure",
                         lambda fig, out, **kw: drawn.append(fig) or [out.with_suffix(".png")])
-    draw = figures.plot_frg if kind == "frg" else figures.plot_curves
-    draw(collect.load_study(study), tmp_path / kind)
-    (fig,) = drawn
-    fig.tight_layout()
-    fig.canvas.draw()
-    axes = [ax for ax in fig.axes if ax.get_legend() is not None]
-    assert len(axes) == (2 if kind == "frg" else 1)
-    for ax in axes:
-        box, leg = ax.get_window_extent(), ax.get_legend().get_window_extent()
-        assert box.x0 - 1 <= leg.x0 and leg.x1 <= box.x1 + 1, (kind, box, leg)
+    with matplotlib.rc_context(matplotlib.rcParamsDefault):
+        if kind == "frg":
+            figures.plot_frg(study, tmp_path / kind)
+        elif kind == "curves":
+            figures.plot_curves(study, tmp_path / kind)
+        else:
+            figures.plot_sensitivity(study, tmp_path / kind, key="ovd.explore_step")
+        (fig,) = drawn
+        fig.tight_layout()
+        fig.canvas.draw()
+        axes = [ax for ax in fig.axes if ax.get_legend() is not None]
+        assert axes
+        labels = [t.get_text() for ax in axes for t in ax.get_legend().get_texts()]
+        assert any("\n" in t for t in labels), labels  # a long one was wrapped
+        for ax in axes:
+            box, leg = ax.get_window_extent(), ax.get_legend().get_window_extent()
+            assert box.x0 - 1 <= leg.x0 and leg.x1 <= box.x1 + 1, (kind, box, leg)
+            assert box.y0 - 1 <= leg.y0 and leg.y1 <= box.y1 + 1, (kind, box, leg)
