@@ -127,6 +127,15 @@ def test_metric_and_spread_options(sweep):
             for r in tables.results(study, metric="last100", last=10)}
     assert rows["ovde/GridChaos-v0 noise=A", "dsac"].scores == pytest.approx((115.0, 125.0, 135.0))
     assert tables.spread([3.0], "std") != tables.spread([3.0], "std")  # one seed: nan
+    # pop-std (ddof=0): 115.5, 125.5, 135.5 -> sqrt(200 / 3) = 8.165
+    rows = {(r.setting_label, r.algorithm): r
+            for r in tables.results(study, metric="last8pct", spread_kind="pop-std")}
+    assert rows["ovde/GridChaos-v0 noise=A", "dsac"].spread == pytest.approx(math.sqrt(200 / 3))
+    # Table 5's pattern: one seed of five at x gives mean x/5 and a population std of 2x/5,
+    # twice the mean (row A's DSAC 18.94 +- 37.87); the sample std is sqrt(5) x/5.
+    assert tables.spread([100.0, 0.0, 0.0, 0.0, 0.0], "pop-std") == pytest.approx(40.0)
+    assert tables.spread([100.0, 0.0, 0.0, 0.0, 0.0], "std") == pytest.approx(math.sqrt(2000))
+    assert tables.spread([3.0], "pop-std") != tables.spread([3.0], "pop-std")  # one seed: nan
 
 
 def test_grouping_settings_and_variants(tmp_path):

@@ -40,12 +40,14 @@ def moving_average(values: np.ndarray, k: int) -> np.ndarray:
 
 
 def _spread_rows(stack: np.ndarray, kind: str) -> np.ndarray:
-    """Column-wise spread across seeds (rows): the tables' std (ddof=1), half-std or sem."""
+    """Column-wise spread across seeds (rows): the tables' std (ddof=1), half-std, pop-std
+    (ddof=0) or sem."""
     n = stack.shape[0]
     if n < 2:
         return np.full(stack.shape[1], np.nan)
     sd = stack.std(axis=0, ddof=1)
-    return {"std": sd, "half-std": 0.5 * sd, "sem": sd / math.sqrt(n)}[kind]
+    return {"std": sd, "half-std": 0.5 * sd, "pop-std": stack.std(axis=0, ddof=0),
+            "sem": sd / math.sqrt(n)}[kind]
 
 
 def _title(ax: Any, text: str, width: int = 48) -> None:

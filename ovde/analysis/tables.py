@@ -12,7 +12,8 @@ Pure functions of a ``Study`` (``ovde.analysis.collect``); the formatters return
   GridChaos, ``last8pct`` on every other env. nan evaluations (``eval_episodes=0``) are skipped.
 - Spread across seeds of those per-seed values: ``std``, the sample standard deviation
   (ddof=1; one seed has none, shown blank); ``half-std``, half of it (what the paper's
-  captions say, though its numbers look like a full one); ``sem``, std / sqrt(seeds).
+  captions say); ``pop-std``, the population standard deviation (ddof=0), what Table 5's
+  numbers are, its caption notwithstanding (docs/experiments.md); ``sem``, std / sqrt(seeds).
 - FRG (Table 5): the first epoch at which any seed's evaluation reached the goal
   (``reached_goal > 0``); ``"N+"`` when none did in N epochs (N: the longest seed); blank for
   envs that do not report the goal (``reached_goal`` all nan).
@@ -41,7 +42,7 @@ from ovde.analysis.report import markdown_table
 from ovde.config import ConfigError
 from ovde.scoring import METRICS, check_choice, warmup_epochs, window_size
 
-SPREADS: tuple[str, ...] = ("std", "half-std", "sem")
+SPREADS: tuple[str, ...] = ("std", "half-std", "pop-std", "sem")
 DEFAULT_REPS = 2000
 """Bootstrap replications (rliable's own default for probability-of-improvement and
 performance-profile intervals; its 50000 for IQM takes minutes for the pairs here)."""
@@ -68,13 +69,15 @@ def final_return(run: Run, metric: str, last: int = 100) -> tuple[float, int]:
 
 
 def spread(values: Sequence[float], kind: str) -> float:
-    """Spread across seeds: sample std (ddof=1), half of it, or std / sqrt(n); nan for n < 2."""
+    """Spread across seeds: sample std (ddof=1), half of it, population std (ddof=0), or
+    std / sqrt(n); nan for n < 2."""
     check_choice("--spread", kind, SPREADS)
     v = np.asarray([x for x in values if math.isfinite(x)], dtype=np.float64)
     if v.size < 2:
         return math.nan
     sd = float(v.std(ddof=1))
-    return {"std": sd, "half-std": 0.5 * sd, "sem": sd / math.sqrt(v.size)}[kind]
+    return {"std": sd, "half-std": 0.5 * sd, "pop-std": float(v.std(ddof=0)),
+            "sem": sd / math.sqrt(v.size)}[kind]
 
 
 def first_goal_epoch(run: Run) -> int | None:
@@ -279,9 +282,12 @@ SPREAD_TEXT = {
     "std": "the sample standard deviation across seeds (ddof=1)",
     "half-std": "half the sample standard deviation across seeds (ddof=1; the paper's "
                 "captions' \"half a standard deviation\")",
+    "pop-std": "the population standard deviation across seeds (ddof=0; what Table 5's "
+               "numbers are)",
     "sem": "the standard error across seeds (sample std, ddof=1, / sqrt(seeds))",
 }
-SPREAD_HEADER = {"std": "± std", "half-std": "± std/2", "sem": "± sem"}
+SPREAD_HEADER = {"std": "± std", "half-std": "± std/2", "pop-std": "± pop. std",
+                 "sem": "± sem"}
 
 
 def metric_text(metric: str, last: int = 100) -> str:

@@ -64,8 +64,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "recorded)")
     p.add_argument("--spread", default="half-std", metavar="S",
                    help="shading and error bars: std (sample standard deviation, ddof=1), "
-                        "half-std (half of it, as the paper's figure captions say) or sem "
-                        "(default: half-std)")
+                        "half-std (half of it, as the paper's figure captions say), pop-std "
+                        "(ddof=0) or sem (default: half-std)")
 
 
 def main(args: argparse.Namespace) -> int:

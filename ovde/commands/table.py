@@ -56,8 +56,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "fewer epochs is averaged over all of them (default: 100)")
     p.add_argument("--spread", default="std", metavar="S",
                    help="spread across seeds: std (sample standard deviation, ddof=1), "
-                        "half-std (half of it, as the paper's captions say), sem (std / "
-                        "sqrt(seeds)) (default: std)")
+                        "half-std (half of it, as the paper's captions say), pop-std "
+                        "(ddof=0, what Table 5's numbers are), sem (std / sqrt(seeds)) "
+                        "(default: std)")
     p.add_argument("--smooth", type=int, default=10, metavar="K",
                    help="the separation table's curves: a trailing moving average over K "
                         "epochs, as ovde plot --kind curves (default: 10; 1: none)")
