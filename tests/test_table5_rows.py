@@ -57,7 +57,8 @@ def test_rows_by_hand(tmp_path):
     assert lines[3] == ("| dsac | 1 | 0.00 | 0/1, 1350+, 1350+ | 0/1, 1350+, 1350+ | "
                         "0.00 ± 0.00, FRG 1250+ |")
     assert lines[4] == ("| ovde_g_full | 2 | 0.00 +- 0.00 (+- 0.00; pop. 0.00) | "
-                        "0/2, 1350+, 1350+ | 0/2, 1350+, 1350+ | (OVDE's: 20.20 ± 39.90, FRG 185) |")
+                        "0/2, 1350+, 1350+ | 0/2, 1350+, 1350+ | "
+                        "(OVDE's: 20.20 ± 39.90, FRG 185) |")
     assert len(lines) == 5
     with pytest.raises(ValueError, match="row must be one of"):
         mod.table5_rows(tmp_path, "Z")
