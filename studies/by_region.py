@@ -20,6 +20,12 @@ noisy), the share of states where it is negative (0.5: no preference), and
 STUDY/by_region.md and STUDY/by_region.csv; the per-algorithm lines are means over its runs
 (per algorithm and grid setting where the sweep had a grid, as in ``studies/summarize.py``,
 and per env where the study has several). A pure function of the checkpoints.
+
+Checkpoints stay on the machine that ran a run, so a study that spans machines or sessions
+has checkpoints for only some of its runs at a time. The rows of an existing
+STUDY/by_region.csv whose run (algo, env, seed) has no checkpoint now are kept and reported
+with the new ones (each kept run is named on stderr); a run with a checkpoint replaces its
+old rows. ``--fresh`` drops the old rows instead.
 """
 
 from __future__ import annotations
@@ -47,6 +53,8 @@ from ovde.registry import get_algorithm
 
 COLS = ("share", "stay", "sigma_aleatoric", "sigma_epistemic", "phi", "m", "shift_std",
         "d_sigma_aleatoric", "share_d_aleatoric_negative", "d_sigma_epistemic")
+CSV_COLS = ("algo", "env", "seed", "env_steps", "region", "states", *COLS)
+"""by_region.csv's columns: one row per run and region."""
 AT_MEAN = ("sigma_aleatoric", "sigma_epistemic", "phi", "m")
 """The critics' values at the policy's mean action; the other columns (after share) come from
 the explorer's shift; ``stay`` is the buffer's mean stay in the region, in steps."""
@@ -119,7 +127,7 @@ def run_rows(run_dir: Path) -> list[dict[str, object]]:
 
 def report_lines(rows: list[dict[str, object]]) -> list[str]:
     """by_region.md's lines: the per-algorithm-and-region means, then every run's rows."""
-    cols = ["algo", "env", "seed", "env_steps", "region", "states", *COLS]
+    cols = list(CSV_COLS)
     several = len({r["env"] for r in rows}) > 1  # a probe over tasks: one line per algo and env
     groups = group_means(rows, lambda r: (f"{r['algo']} on {r['env']}" if several
                                           else str(r["algo"]), str(r["region"])), COLS)
@@ -140,16 +148,58 @@ def report_lines(rows: list[dict[str, object]]) -> list[str]:
     return lines
 
 
+def _run_key(row: dict[str, object]) -> tuple[str, str, int]:
+    return str(row["algo"]), str(row["env"]), int(str(row["seed"]))
+
+
+def read_rows(path: Path) -> list[dict[str, object]]:
+    """A by_region.csv's rows with their numbers as numbers (the inverse of its writer)."""
+    with path.open(newline="") as fh:
+        rows: list[dict[str, object]] = []
+        for raw in csv.DictReader(fh):
+            if set(raw) != set(CSV_COLS):
+                raise SystemExit(f"{path}: columns {sorted(raw)} are not by_region.csv's "
+                                 f"{list(CSV_COLS)}; rerun with --fresh")
+            row: dict[str, object] = dict(raw)
+            for k in ("seed", "env_steps", "states"):
+                row[k] = int(raw[k])
+            for k in COLS:
+                row[k] = float(raw[k])
+            rows.append(row)
+    return rows
+
+
+def merge_rows(old: list[dict[str, object]],
+               new: list[dict[str, object]]) -> tuple[list[dict[str, object]], list[str]]:
+    """``new``'s rows with those of ``old`` whose run is not in ``new``, sorted by run (algo,
+    env, seed) and keeping each run's own row order; and the kept runs' names."""
+    fresh = {_run_key(r) for r in new}
+    kept = [r for r in old if _run_key(r) not in fresh]
+    names = sorted({f"{a}/{e}/s{s}" for a, e, s in map(_run_key, kept)})
+    order = {id(r): i for i, r in enumerate(kept + new)}
+    rows = sorted(kept + new, key=lambda r: (_run_key(r), order[id(r)]))
+    return rows, names
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("study", type=Path)
+    p.add_argument("--fresh", action="store_true",
+                   help="drop the rows of an existing by_region.csv instead of keeping those "
+                        "of runs that have no checkpoint now")
     args = p.parse_args(argv)
     runs = checkpointed_runs(args.study)
     if not runs:
         print(f"{args.study}: no finished runs with checkpoints", file=sys.stderr)
         return 2
     rows = [row for r in runs for row in run_rows(r)]
-    cols = ["algo", "env", "seed", "env_steps", "region", "states", *COLS]
+    old_csv = args.study / "by_region.csv"
+    if old_csv.is_file() and not args.fresh:
+        rows, kept = merge_rows(read_rows(old_csv), rows)
+        if kept:
+            print(f"[by_region] kept the rows of {len(kept)} run(s) with no checkpoint now, "
+                  f"from {old_csv}: {', '.join(kept)}", file=sys.stderr)
+    cols = list(CSV_COLS)
     with (args.study / "by_region.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols)
         w.writeheader()

@@ -575,3 +575,33 @@ def test_buffer_actions_on_a_real_run_whose_buffer_wrapped(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         mod.main([str(study), "--edge", "1.5"])
     assert exc.value.code == 2 and "--edge in (0, 1)" in capsys.readouterr().err
+
+
+def test_by_region_keeps_the_rows_of_runs_whose_checkpoints_are_gone(tmp_path, capsys):
+    """A study spans sessions and its checkpoints do not: rerun on the runs that have one,
+    by_region.py keeps the other runs' rows of the old by_region.csv and replaces the rest."""
+    mod = study_script("by_region")
+    study = tmp_path / "study"
+    ovde.train(Config(algo="dsac", **TINY), study / "runs" / "dsac")
+    seed = insp.load_run(study / "runs" / "dsac").config.seed
+    stale = {**{k: "0.5" for k in mod.COLS}, "algo": "dsac", "env": "ovde/GridChaos-v0",
+             "seed": str(seed), "env_steps": "1", "region": "quadrant 1 (var 0)", "states": "1"}
+    kept = {**stale, "algo": "ovde_g", "seed": "7", "sigma_aleatoric": "1.25",
+            "shift_std": "nan"}
+    with (study / "by_region.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=mod.CSV_COLS)
+        w.writeheader()
+        w.writerows([stale, kept])
+    assert mod.main([str(study)]) == 0
+    assert "kept the rows of 1 run(s)" in capsys.readouterr().err
+    rows = mod.read_rows(study / "by_region.csv")
+    assert [(r["algo"], r["seed"]) for r in rows] == [("dsac", seed)] * 4 + [("ovde_g", 7)]
+    assert sum(int(str(r["states"])) for r in rows[:4]) == 400  # the run's whole buffer, anew
+    assert rows[4]["sigma_aleatoric"] == 1.25 and math.isnan(float(str(rows[4]["shift_std"])))
+    md = (study / "by_region.md").read_text()
+    assert "| ovde_g | quadrant 1 (var 0) | 1 |" in md  # the kept run is in the means too
+    assert mod.main([str(study), "--fresh"]) == 0
+    assert {r["algo"] for r in mod.read_rows(study / "by_region.csv")} == {"dsac"}
+    (study / "by_region.csv").write_text("algo,seed\ndsac,0\n")
+    with pytest.raises(SystemExit, match="rerun with --fresh"):
+        mod.main([str(study)])
