@@ -398,14 +398,38 @@ def _warn_other_version(state: dict[str, Any], out_dir: Path | None) -> None:
 
 
 # -- summary -----------------------------------------------------------------------------------
+def source_revision(package_dir: str | Path) -> str | None:
+    """The git commit of the checkout that holds ``package_dir``, with ``+dirty`` when a
+    tracked file below ``package_dir`` differs from it; None when it is not in a git checkout
+    (an installed wheel) or git is missing. A package version says little while the code
+    changes between releases; the commit says which code a run ran."""
+    import subprocess
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "-C", str(package_dir), *args], capture_output=True,
+                                  text=True, timeout=10, check=False)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout if done.returncode == 0 else None
+
+    head = git("rev-parse", "--verify", "HEAD")
+    if head is None:
+        return None
+    changed = git("status", "--porcelain", "--untracked-files=no", "--", ".")
+    return head.strip() + ("+dirty" if changed is None or changed.strip() else "")
+
+
 def versions() -> dict[str, str | None]:
-    """Versions of ovde and the libraries that decide its numbers (None when not installed)."""
+    """Versions of ovde and the libraries that decide its numbers (None when not installed),
+    and ``ovde_source``: the commit of the ovde code that ran (:func:`source_revision`)."""
     out: dict[str, str | None] = {"python": platform.python_version()}
     for pkg in ("ovde", "torch", "gymnasium", "mujoco", "numpy"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             out[pkg] = None
+    out["ovde_source"] = source_revision(Path(__file__).resolve().parent)
     return out
 
 

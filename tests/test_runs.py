@@ -158,6 +158,7 @@ def test_run_dir_contents_summary_and_plots(tmp_path, capsys):
     assert s["env_steps"] == 400 and s["epochs"] == 4 and s["last_8pct_epochs"] == 1
     assert set(s["versions"]) >= {"ovde", "torch", "gymnasium", "mujoco"}
     assert s["versions"]["torch"] == torch.__version__
+    assert "ovde_source" in s["versions"]  # a commit in a checkout, None for a wheel
     assert s["steps_per_s"] > 0
     rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
     assert s["final_eval_return"] == float(rows[-1]["eval_return_mean"])
@@ -385,3 +386,38 @@ def test_paper_presets_use_the_reference_loop():
         assert p["train_every"] == p["steps_per_epoch"], name  # one block per epoch
     g = load_preset("paper-gridchaos")
     assert g["env_kwargs"] == {"noise": "S", "noise_model": "mapped"}
+
+
+def test_summary_names_the_commit_of_the_code_that_ran(tmp_path):
+    """versions.ovde_source: HEAD of the checkout holding the package, +dirty when a tracked
+    file below it changed, None outside a git checkout."""
+    import shutil
+    import subprocess
+
+    from ovde.runs import source_revision
+
+    assert source_revision(tmp_path) is None  # not a checkout
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    repo = tmp_path / "repo"
+    pkg = repo / "pkg"
+    pkg.mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    (repo / "notes.md").write_text("results\n")
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(repo), "-c", "user.name=t", "-c",
+                               "user.email=t@t", *args], check=True, capture_output=True,
+                              text=True).stdout.strip()
+
+    git("init", "-q")
+    assert source_revision(pkg) is None  # a checkout with no commit yet
+    git("add", ".")
+    git("commit", "-qm", "first")
+    head = git("rev-parse", "HEAD")
+    assert source_revision(pkg) == head
+    (pkg / "new.py").write_text("y = 2\n")  # untracked: not the code that is imported by name
+    (repo / "notes.md").write_text("more results\n")  # outside the package
+    assert source_revision(pkg) == head
+    (pkg / "a.py").write_text("x = 2\n")
+    assert source_revision(pkg) == head + "+dirty"
