@@ -39,3 +39,27 @@ def test_committed_tables_equal_ovde_table_on_the_committed_runs(study, tmp_path
 
 def test_there_is_a_committed_study():
     assert COMMITTED, "no study under studies/ has committed tables"
+
+
+def test_a_studys_run_files_are_not_ignored_and_its_checkpoints_are():
+    """The repository ignores run directories (``runs/``), but a study's finished runs must be
+    committable with a plain ``git add``: one that git ignored was once left out of a commit
+    whose tables counted it (this test's sibling above caught it only in CI)."""
+    import subprocess
+
+    root = STUDIES.parent
+    if shutil.which("git") is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+
+    def ignored(rel: str) -> bool:
+        done = subprocess.run(["git", "-C", str(root), "check-ignore", "-q", "--no-index", rel],
+                              capture_output=True, check=False)
+        assert done.returncode in (0, 1), done.stderr
+        return done.returncode == 0
+
+    for run in ("studies/x/runs/dsac__Env__s0", "studies/x/sweep/runs/dsac__Env__s0"):
+        for name in ("config.yaml", "metrics.csv", "summary.json", "state_visits.npy"):
+            assert not ignored(f"{run}/{name}"), f"{run}/{name}"
+        for name in ("checkpoints/latest.json", "learning_curve.png", "tb/events", "run.lock"):
+            assert ignored(f"{run}/{name}"), f"{run}/{name}"
+    assert ignored("runs/quickstart/summary.json")  # a user's own runs stay ignored
