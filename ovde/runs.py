@@ -400,7 +400,8 @@ def _warn_other_version(state: dict[str, Any], out_dir: Path | None) -> None:
 # -- summary -----------------------------------------------------------------------------------
 def source_revision(package_dir: str | Path) -> str | None:
     """The git commit of the checkout that holds ``package_dir``, with ``+dirty`` when a
-    tracked file below ``package_dir`` differs from it; None when it is not in a git checkout
+    file below ``package_dir`` differs from it or is new (untracked and not ignored: a new
+    module runs too); None when it is not in a git checkout
     (an installed wheel) or git is missing. A package version says little while the code
     changes between releases; the commit says which code a run ran."""
     import subprocess
@@ -416,7 +417,7 @@ def source_revision(package_dir: str | Path) -> str | None:
     head = git("rev-parse", "--verify", "HEAD")
     if head is None:
         return None
-    changed = git("status", "--porcelain", "--untracked-files=no", "--", ".")
+    changed = git("status", "--porcelain", "--", ".")
     return head.strip() + ("+dirty" if changed is None or changed.strip() else "")
 
 

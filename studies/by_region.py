@@ -172,13 +172,12 @@ def read_rows(path: Path) -> list[dict[str, object]]:
 def merge_rows(old: list[dict[str, object]],
                new: list[dict[str, object]]) -> tuple[list[dict[str, object]], list[str]]:
     """``new``'s rows with those of ``old`` whose run is not in ``new``, sorted by run (algo,
-    env, seed) and keeping each run's own row order; and the kept runs' names."""
+    env, seed; the sort is stable, so each run keeps its own row order); and the kept runs'
+    names."""
     fresh = {_run_key(r) for r in new}
     kept = [r for r in old if _run_key(r) not in fresh]
     names = sorted({f"{a}/{e}/s{s}" for a, e, s in map(_run_key, kept)})
-    order = {id(r): i for i, r in enumerate(kept + new)}
-    rows = sorted(kept + new, key=lambda r: (_run_key(r), order[id(r)]))
-    return rows, names
+    return sorted(kept + new, key=_run_key), names
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -199,9 +198,8 @@ def main(argv: list[str] | None = None) -> int:
         if kept:
             print(f"[by_region] kept the rows of {len(kept)} run(s) with no checkpoint now, "
                   f"from {old_csv}: {', '.join(kept)}", file=sys.stderr)
-    cols = list(CSV_COLS)
     with (args.study / "by_region.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
+        w = csv.DictWriter(fh, fieldnames=CSV_COLS)
         w.writeheader()
         w.writerows(rows)
     lines = report_lines(rows)

@@ -389,8 +389,8 @@ def test_paper_presets_use_the_reference_loop():
 
 
 def test_summary_names_the_commit_of_the_code_that_ran(tmp_path):
-    """versions.ovde_source: HEAD of the checkout holding the package, +dirty when a tracked
-    file below it changed, None outside a git checkout."""
+    """versions.ovde_source: HEAD of the checkout holding the package, +dirty when a file
+    below it changed or is new (not ignored), None outside a git checkout."""
     import shutil
     import subprocess
 
@@ -416,8 +416,14 @@ def test_summary_names_the_commit_of_the_code_that_ran(tmp_path):
     git("commit", "-qm", "first")
     head = git("rev-parse", "HEAD")
     assert source_revision(pkg) == head
-    (pkg / "new.py").write_text("y = 2\n")  # untracked: not the code that is imported by name
+    (repo / ".gitignore").write_text("__pycache__/\n")
+    (pkg / "__pycache__").mkdir()
+    (pkg / "__pycache__" / "a.pyc").write_bytes(b"\0")  # ignored: not code that differs
     (repo / "notes.md").write_text("more results\n")  # outside the package
+    (repo / "new.py").write_text("z = 3\n")
     assert source_revision(pkg) == head
+    (pkg / "new.py").write_text("y = 2\n")  # a new module of the package runs too
+    assert source_revision(pkg) == head + "+dirty"
+    (pkg / "new.py").unlink()
     (pkg / "a.py").write_text("x = 2\n")
     assert source_revision(pkg) == head + "+dirty"
