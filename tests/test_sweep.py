@@ -830,3 +830,33 @@ def test_repair_refuses_a_run_directory_of_another_spec(tmp_path, capsys):
     assert main([*cmd, "--repair"]) == 2
     _one_error_line(capsys, "stray: no run of this spec has that id")
     assert not (sw / "sweep.json").exists()
+
+
+def test_a_run_marked_running_soon_after_another_reaches_the_index_on_disk(tmp_path):
+    # Two workers start their runs 20 ms apart: the second mark falls inside the index's
+    # 2-s write throttle. It must still reach sweep.json at a later poll (it once stayed
+    # "pending" on disk for the whole of the second run's 45 minutes).
+    from ovde.sweep.state import SweepState
+
+    spec = _spec()
+    state = SweepState(tmp_path, spec, lib.expand(spec), None, "local", quiet=True,
+                       source=None)
+    run_a, run_b = RUN_IDS[:2]
+    for run_id in (run_a, run_b):
+        (tmp_path / "runs" / run_id).mkdir(parents=True)
+    state.write()
+    state._last_write = time.monotonic() - 10.0  # the last write long ago
+    (tmp_path / "runs" / run_a / "config.yaml").write_text("{}\n")
+    state.poll_running([run_a, run_b])
+    (tmp_path / "runs" / run_b / "config.yaml").write_text("{}\n")
+    state.poll_running([run_a, run_b])  # within 2 s of the write that run_a's mark made
+
+    def on_disk() -> dict[str, str]:
+        runs = json.loads((tmp_path / "sweep.json").read_text())["runs"]
+        return {k: runs[k]["status"] for k in (run_a, run_b)}
+
+    assert on_disk() == {run_a: "running", run_b: "pending"}  # throttled, owed
+    state._last_write -= 2.0  # the 2 s are up; nothing new happens
+    state.poll_running([run_a, run_b])
+    assert on_disk() == {run_a: "running", run_b: "running"}
+    assert json.loads((tmp_path / "sweep.json").read_text())["counts"]["running"] == 2

@@ -80,6 +80,7 @@ class SweepState:
         self._count()
         self.reporter = Reporter(len(runs), len(self.skipped), quiet)
         self._last_write = 0.0
+        self._owed = False
         self._steps0 = {run_id: self._steps_done(run_id) for run_id in runs}
 
     def run_dir(self, run_id: str) -> Path:
@@ -93,13 +94,19 @@ class SweepState:
         return counts
 
     def write(self, force: bool = True) -> None:
+        """Write the index; ``force=False`` skips a write within 2 s of the last one and
+        leaves it owed, for :meth:`poll_running` to make once the 2 s are up (otherwise a run
+        marked running just after another stays pending on disk until the next event,
+        which in a long sweep may be an hour away)."""
         t = time.monotonic()
         if not force and t - self._last_write < 2.0:
+            self._owed = True
             return
         self.index["updated"] = now()
         self._count()
         write_index(self.dir / INDEX, self.index)
         self._last_write = t
+        self._owed = False
 
     def todo(self) -> list[dict[str, Any]]:
         """The tasks of every run not finished, marked submitted (attempts + 1)."""
@@ -131,6 +138,7 @@ class SweepState:
                 changed = True
         if changed:
             self.reporter.update(self._count())
+        if changed or self._owed:
             self.write(force=False)
         if self.reporter.beat_due():
             self.reporter.heartbeat([self._progress(run_id) for run_id, r
