@@ -17,6 +17,7 @@ from helpers import one_error_line, write_run
 
 from ovde.analysis import collect, figures, tables
 from ovde.cli import main
+from ovde.config import ConfigError
 
 GC = "ovde/GridChaos-v0"
 
@@ -447,6 +448,76 @@ def test_sensitivity_numbers(tmp_path):
     assert line.mean == pytest.approx([15.0, 40.0])            # (10+20)/2, (30+50)/2
     # std: |20-10| / sqrt(2) = 7.0711, |50-30| / sqrt(2) = 14.142
     assert line.spread == pytest.approx([10 / math.sqrt(2), 20 / math.sqrt(2)])
+
+
+def _grid_and_main_study(tmp_path: Path) -> tuple[Path, Path]:
+    """A grid sweep of ovde_g's explore step without its 0.1 (and one dsac run), and a main
+    study whose ovde_g ran at 0.1 (beside a dsac run of the same seed as the grid's)."""
+    grid, main_study = tmp_path / "grid", tmp_path / "main"
+    for seed, (lo, hi) in enumerate([(10.0, 30.0), (20.0, 50.0)]):
+        write_run(grid / f"g001_{seed}", [lo] * 3, algo="ovde_g", seed=seed,
+                  **{"ovd.explore_step": 0.01})
+        write_run(main_study / f"ovde_g_{seed}", [hi] * 3, algo="ovde_g", seed=seed,
+                  **{"ovd.explore_step": 0.1})
+    write_run(grid / "dsac_0", [0.0] * 3)
+    write_run(main_study / "dsac_0", [5.0] * 3)
+    return grid, main_study
+
+
+def test_several_sweeps_are_one_study_and_algos_keeps_one_algorithm(tmp_path):
+    grid, main_study = _grid_and_main_study(tmp_path)
+    # Both hold dsac seed 0 in the same setting: as one study that is a run held twice.
+    with pytest.raises(ConfigError, match="have the same setting, algorithm \\(dsac\\)"):
+        collect.load_study([grid, main_study])
+    study = collect.load_study([grid, main_study], algos=["ovde_g"])
+    assert sorted(r.path.name for r in study.runs) == ["g001_0", "g001_1", "ovde_g_0",
+                                                        "ovde_g_1"]
+    ((_, (line,)),) = figures.sensitivity(study, "ovd.explore_step").items()
+    assert line.x == (0.01, 0.1)
+    assert line.mean == pytest.approx([15.0, 40.0])  # as test_sensitivity_numbers, one sweep
+    # A folder named twice, or inside another named one, is read once.
+    again = collect.load_study([grid, grid / "g001_0", main_study], algos=["ovde_g"])
+    assert len(again.runs) == 4
+    with pytest.raises(ConfigError, match="no run of ovde_q below .*algorithms: dsac, ovde_g"):
+        collect.load_study([grid, main_study], algos=["ovde_g", "ovde_q"])
+
+
+def test_plot_and_table_of_several_sweeps(tmp_path, capsys):
+    grid, main_study = _grid_and_main_study(tmp_path)
+    out = tmp_path / "fig"
+    assert main(["plot", str(grid), str(main_study), "--algos", "ovde_g", "--kind",
+                 "sensitivity", "--key", "ovd.explore_step", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["sensitivity.pdf", "sensitivity.png"]
+    assert "(4 runs)" in capsys.readouterr().out
+    tab = tmp_path / "tab"
+    assert main(["table", str(grid), str(main_study), "--algos", "ovde_g,dsac", "--out",
+                 str(tab)]) == 2  # dsac seed 0 twice
+    _one_error_line(capsys, "have the same setting, algorithm (dsac)")
+    assert main(["table", str(grid), str(main_study), "--algos", " ovde_g ", "--out",
+                 str(tab)]) == 0
+    rows = list(csv.DictReader((tab / "results.csv").open()))
+    assert sorted((r["setting"], r["algorithm"]) for r in rows) == [
+        ("ovde/GridChaos-v0 explore_step=0.01", "ovde_g"),
+        ("ovde/GridChaos-v0 explore_step=0.1", "ovde_g")]
+
+
+@pytest.mark.parametrize("command", [["table"], ["plot", "--kind", "curves"]])
+@pytest.mark.parametrize("extra,needles", [
+    ([], ["2 SWEEP directories are read as one study", "--out DIR"]),
+    (["--out", "{out}", "--algos", "ovde_gg"], ["--algos: unknown algorithm(s) ovde_gg",
+                                                 "ovde_g"]),
+    (["--out", "{out}", "--algos", ","], ["--algos ',': names no algorithm"]),
+])
+def test_bad_sweep_lists_and_algos_are_one_line_and_write_nothing(tmp_path, capsys, command,
+                                                                  extra, needles):
+    grid, main_study = _grid_and_main_study(tmp_path)
+    out = tmp_path / "out"
+    argv = [command[0], str(grid), str(main_study), *command[1:],
+            *[a.replace("{out}", str(out)) for a in extra]]
+    assert main(argv) == 2
+    _one_error_line(capsys, *needles)
+    assert not out.exists()
+    assert not Path("tables", "grid").exists() and not Path("figures", "grid").exists()
 
 
 def test_runtime_ratios(tmp_path):

@@ -292,23 +292,41 @@ def read_run(path: str | Path) -> Run:
                read_summary(p / "summary.json"))
 
 
-def load_study(root: str | Path, finished_only: bool = False) -> Study:
-    """Read every run directory below ``root`` and find the setting and variant keys.
+def load_study(root: str | Path | Sequence[str | Path], finished_only: bool = False,
+               algos: Sequence[str] | None = None) -> Study:
+    """Read every run directory below ``root`` (one directory or several, read as one study)
+    and find the setting and variant keys.
 
     Runs without a finished epoch are left out (``Study.skipped``); ConfigError if no run has
     one, or if two runs share setting, algorithm and seed (a sweep holds each run once). A
     run whose summary.json is damaged is left out with a note naming the repair; an
-    unfinished run gets a note, and with ``finished_only`` is left out too.
+    unfinished run gets a note, and with ``finished_only`` is left out too. ``algos`` keeps
+    only the runs of those algorithms (ConfigError naming the ones there are if an entry
+    matches no run), so that one sweep's runs of an algorithm can join another sweep's (for
+    example a grid's missing value that a main study already ran).
     """
+    roots = [root] if isinstance(root, str | Path) else list(root)
+    if not roots:
+        raise ConfigError("no sweep directory given")
+    dirs: dict[str, Path] = {}  # a directory named twice, or inside another one, is read once
+    for r in roots:
+        for d in find_run_dirs(r):
+            dirs.setdefault(os.path.realpath(d), d)
+    where = ", ".join(str(r) for r in roots)
     runs: list[Run] = []
     skipped: list[Run] = []
     notes: list[str] = []
-    for d in find_run_dirs(root):
+    wanted = None if algos is None else set(algos)
+    found_algos: set[str] = set()
+    for d in sorted(dirs.values()):
         try:
             run = read_run(d)
         except DamagedSummary as exc:
             notes.append(f"{exc}; left out (rewrite it: ovde train --resume "
                          f"{shlex.quote(str(d))}, or for a sweep: ovde sweep ... --repair)")
+            continue
+        found_algos.add(run.algo)
+        if wanted is not None and run.algo not in wanted:
             continue
         if _edited_config(run):
             notes.append(f"{d / 'config.yaml'} was changed after the run finished (its "
@@ -322,11 +340,14 @@ def load_study(root: str | Path, finished_only: bool = False) -> Study:
             if finished_only:
                 continue
         (runs if run.epochs > 0 else skipped).append(run)
+    if wanted is not None and wanted - found_algos:
+        raise ConfigError(f"--algos: no run of {', '.join(sorted(wanted - found_algos))} below "
+                          f"{where} (its runs' algorithms: {', '.join(sorted(found_algos))})")
     if not runs and notes:
-        raise ConfigError(f"sweep directory {root}: no run left to read ({len(notes)} left "
+        raise ConfigError(f"sweep directory {where}: no run left to read ({len(notes)} left "
                           f"out; the first: {notes[0]})")
     if not runs:
-        raise ConfigError(f"sweep directory {root}: none of its {len(skipped)} run "
+        raise ConfigError(f"sweep directory {where}: none of its {len(skipped)} run "
                           "directories has a finished epoch yet")
     study = dataclasses.replace(describe(runs, skipped=[r.path for r in skipped]),
                                 notes=tuple(notes))

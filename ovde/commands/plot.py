@@ -19,6 +19,8 @@ examples:
   ovde plot runs/fig6 --kind runtime --out figures/      # Fig. 6
   ovde plot runs/fig7 --kind visits --from 100000 --to 135000   # Fig. 7a-c
   ovde plot runs/table5 --kind frg                       # Kaplan-Meier curves of first success
+  ovde plot runs/fig4c runs/table3 --algos ovde_g --kind sensitivity --out figures/fig4c
+                                              # a grid joined by a main study's ovde_g runs
 
 writes <kind>.png and <kind>.pdf into --out (visits: also visits.csv). docs/experiments.md
 explains each figure, docs/inspect.md the visit heatmaps.
@@ -30,8 +32,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "plot", help="learning curves, sensitivity, runtime or state-visit figures of a sweep",
         description="Draw one figure of the runs below SWEEP as PNG and PDF.",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("sweep", metavar="SWEEP",
-                   help="a directory with run directories below it (at any depth)")
+    p.add_argument("sweep", metavar="SWEEP", nargs="+",
+                   help="a directory with run directories below it (at any depth); several "
+                        "are read as one study (then --out is needed)")
+    p.add_argument("--algos", default=None, metavar="LIST",
+                   help="only the runs of these algorithms, comma-separated, e.g. ovde_g "
+                        "(default: all)")
     p.add_argument("--kind", required=True, metavar="K",
                    help="curves: mean evaluation return across seeds against the epoch with "
                         "a shaded spread; sensitivity: final return against a grid parameter "
@@ -84,9 +90,12 @@ def main(args: argparse.Namespace) -> int:
 
         raise ConfigError(f"--last {args.last}: must be >= 1")
     figures.moving_average([], args.smooth)  # type: ignore[arg-type]  # checks --smooth before anything is read
-    study = collect.load_study(args.sweep)
+    from ovde.commands import study_args
+
+    algos = study_args(args.sweep, args.out, args.algos)
+    study = collect.load_study(args.sweep, algos=algos)
     out = (Path(args.out) if args.out is not None  # never into the sweep's own directory
-           else Path("figures", Path(args.sweep).resolve().name))
+           else Path("figures", Path(args.sweep[0]).resolve().name))
     if out.exists() and not out.is_dir():
         from ovde.config import ConfigError
 

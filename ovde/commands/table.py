@@ -39,8 +39,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "Kaplan-Meier median first-success epoch, the share of seeds that "
                     "succeeded and log-rank tests between algorithms (scipy).",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("sweep", metavar="SWEEP",
-                   help="a directory with run directories below it (at any depth)")
+    p.add_argument("sweep", metavar="SWEEP", nargs="+",
+                   help="a directory with run directories below it (at any depth); several "
+                        "are read as one study (then --out is needed)")
+    p.add_argument("--algos", default=None, metavar="LIST",
+                   help="only the runs of these algorithms, comma-separated, e.g. ovde_g "
+                        "(default: all)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="where the files go (default: tables/<SWEEP's name> in the current "
                         "directory; the sweep directory is left as it is)")
@@ -91,7 +95,10 @@ def main(args: argparse.Namespace) -> int:
     from ovde.analysis import figures, separation
 
     figures.moving_average([], args.smooth)  # type: ignore[arg-type]  # checks --smooth first
-    study = collect.load_study(args.sweep, finished_only=args.finished_only)
+    from ovde.commands import study_args
+
+    algos = study_args(args.sweep, args.out, args.algos)
+    study = collect.load_study(args.sweep, finished_only=args.finished_only, algos=algos)
     rows = tables.results(study, args.metric, args.last, args.spread)
     text = {"results.md": tables.results_markdown(rows, args.spread, args.last),
             "results.csv": tables.results_csv(rows, study, args.spread),
@@ -127,7 +134,7 @@ def main(args: argparse.Namespace) -> int:
         no_scipy = (f"survival tables left out: they need scipy >= 1.11 ({exc}); pip install "
                     "'ovde[analysis]'")
     out = (Path(args.out) if args.out is not None  # never into the sweep's own directory
-           else Path("tables", Path(args.sweep).resolve().name))
+           else Path("tables", Path(args.sweep[0]).resolve().name))
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is not a directory")
     from ovde.commands import writes_to
