@@ -4,11 +4,11 @@ description: >-
   at Fig. 4(c)'s budget (10,000 warm-up steps then 1250 training epochs of 100 steps, 135,000
   steps), the presets' reading of the OVD step ("pdf", the relative variance floor), 3 seeds;
   four of the paper's nine values spanning its range (0.0005, 0.01, 0.05, 0.25) and App. E.6's
-  smaller 0.005 and 0.001. Table 4's 0.05 is not in this grid: it is study 1's ovde_g
-  (noisy_ant.yaml), config for config, so its seeds 0-2 are that value's runs (as study 4a
-  took study 3's; 3 runs, about 1.2 h of the machine, saved). The figure joins them:
-  ovde plot studies/noisy_ant_alpha studies/noisy_ant --algos ovde_g --kind sensitivity
-  --key ovd.explore_step --out studies/noisy_ant_alpha/figures. Fig. 4(c)'s metric: the mean evaluation return of the
+  smaller 0.005 and 0.001. Of these six, Table 4's 0.05 is not in this grid: it is study 1's
+  ovde_g (noisy_ant.yaml), config for config, so its seeds 0-2 are that value's runs (as
+  study 4a took study 3's; 3 runs, about 1.4 h of the machine, saved). The figure joins them:
+  ovde plot studies/noisy_ant_alpha studies/noisy_ant --algos ovde_g --seeds 0-2 --kind
+  sensitivity --key ovd.explore_step --out studies/noisy_ant_alpha/figures. Fig. 4(c)'s metric: the mean evaluation return of the
   last 100 epochs. Predictions. H1 (the paper: OVDE is robust to alpha): the returns at the
   six values lie within each other's half-std bars and above DSAC's (noisy_ant.yaml). H0 (the
   step is a no-op at this reward scale, as on the noisy pendulum: docs/reproduction.md, study

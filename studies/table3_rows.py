@@ -5,8 +5,9 @@
 Reads the study's ``tables/results.csv``, ``tables/iqm.csv`` and ``tables/pi.csv`` (what
 ``ovde table`` wrote; ``bash studies/report.sh STUDY`` regenerates them) and prints, per
 algorithm: the seeds, Table 3's metric (the mean evaluation return of the last 8% of the
-training epochs, at most 100) as mean +- sample std over seeds (ddof=1; Table 3 reports
-"the averaged performance and standard deviation of 5 runs"), the IQM with its 95%
+training epochs, at most 100) as mean +- the tables' spread over seeds (``ovde table``'s
+default: the sample std, ddof=1; Table 3 reports "the averaged performance and standard
+deviation of 5 runs"), the IQM with its 95%
 stratified-bootstrap interval, the probabilities of improvement P(OVDE_G > it) and
 P(OVDE_Q > it) with their intervals, and Table 3's number for the task (Liu et al., AAAI
 2024; at the paper's epochs, which may differ from the study's). docs/reproduction.md holds
@@ -37,6 +38,7 @@ TABLE3: dict[str, tuple[int, dict[str, str]]] = {
                                    "ovde_q": "-28.51 ± 4.53"}),
 }
 ORDER = ("sac", "dsac", "doac", "ovde_g", "ovde_q")
+SPREAD_LABEL = {"std": "std", "half-std": "half std", "pop-std": "pop. std", "sem": "sem"}
 OVDE = ("ovde_g", "ovde_q")
 
 
@@ -72,9 +74,13 @@ def table3_rows(tables: Path) -> str:
         epochs, paper = TABLE3.get(env_id, (0, {}))
         algos = {r["algorithm"] for r in rows}
         ovde = [a for a in OVDE if a in algos]
-        lines = [f"`{setting}`: the mean evaluation return of the last {rows[0]['epochs_max']} "
+        lo, hi = (min(int(r["epochs_min"]) for r in rows), max(int(r["epochs_max"]) for r in rows))
+        window = str(hi) if lo == hi else f"{lo}-{hi}"
+        spreads = {r["spread"] for r in rows}
+        label = SPREAD_LABEL.get(spreads.pop(), "spread") if len(spreads) == 1 else "spread"
+        lines = [f"`{setting}`: the mean evaluation return of the last {window} "
                  f"epochs of each run ({rows[0]['metric']}), over seeds:", "",
-                 "| algorithm | seeds | mean ± std | IQM [95% CI] | "
+                 f"| algorithm | seeds | mean ± {label} | IQM [95% CI] | "
                  + "".join(f"P({a.upper()} > it) [95% CI] | " for a in ovde)
                  + (f"paper (Table 3, {epochs} epochs) |" if paper else "paper |"),
                  "|---|---:|---:|---:|" + "---:|" * len(ovde) + "---|"]

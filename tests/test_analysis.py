@@ -478,8 +478,27 @@ def test_several_sweeps_are_one_study_and_algos_keeps_one_algorithm(tmp_path):
     # A folder named twice, or inside another named one, is read once.
     again = collect.load_study([grid, grid / "g001_0", main_study], algos=["ovde_g"])
     assert len(again.runs) == 4
-    with pytest.raises(ConfigError, match="no run of ovde_q below .*algorithms: dsac, ovde_g"):
+    with pytest.raises(ConfigError, match="no run of ovde_q in .*algorithms: dsac, ovde_g"):
         collect.load_study([grid, main_study], algos=["ovde_g", "ovde_q"])
+    # --seeds: seed 1 of each; the two dsac runs (seed 0) are not read, so no clash.
+    one = collect.load_study([grid, main_study], seeds=[1])
+    assert sorted(r.path.name for r in one.runs) == ["g001_1", "ovde_g_1"]
+
+
+def test_a_filter_or_one_sweep_named_twice_and_the_default_out(tmp_path, capsys, monkeypatch):
+    grid, _ = _grid_and_main_study(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    # A filter writes a subset: not into the default folder, which is the whole sweep's.
+    assert main(["plot", str(grid), "--kind", "curves", "--algos", "ovde_g"]) == 2
+    _one_error_line(capsys, "--algos / --seeds choose some of the runs", "--out DIR")
+    assert main(["table", str(grid), "--seeds", "0"]) == 2
+    _one_error_line(capsys, "--algos / --seeds choose some of the runs")
+    assert not (tmp_path / "figures").exists() and not (tmp_path / "tables").exists()
+    # One sweep named twice is one sweep: its default folder.
+    assert main(["plot", str(grid), str(grid) + "/", "--kind", "curves"]) == 0
+    assert sorted(p.name for p in (tmp_path / "figures" / "grid").iterdir()) == [
+        "curves.pdf", "curves.png"]
+    assert "(3 runs)" in capsys.readouterr().out
 
 
 def test_plot_and_table_of_several_sweeps(tmp_path, capsys):
@@ -505,8 +524,11 @@ def test_plot_and_table_of_several_sweeps(tmp_path, capsys):
 @pytest.mark.parametrize("extra,needles", [
     ([], ["2 SWEEP directories are read as one study", "--out DIR"]),
     (["--out", "{out}", "--algos", "ovde_gg"], ["--algos: unknown algorithm(s) ovde_gg",
-                                                 "ovde_g"]),
+                                                 "(known: ", "dsac"]),
     (["--out", "{out}", "--algos", ","], ["--algos ',': names no algorithm"]),
+    (["--out", "{out}", "--seeds", "0-x"], ["--seeds '0-x': expected a range like 0-4"]),
+    (["--out", "{out}", "--algos", "ovde_g", "--seeds", "0,7"],
+     ["--seeds: no run of seed 7 in sweep directories", "(its runs' seeds: 0, 1)"]),
 ])
 def test_bad_sweep_lists_and_algos_are_one_line_and_write_nothing(tmp_path, capsys, command,
                                                                   extra, needles):

@@ -849,7 +849,8 @@ def test_a_run_marked_running_soon_after_another_reaches_the_index_on_disk(tmp_p
     (tmp_path / "runs" / run_a / "config.yaml").write_text("{}\n")
     state.poll_running([run_a, run_b])
     (tmp_path / "runs" / run_b / "config.yaml").write_text("{}\n")
-    state.poll_running([run_a, run_b])  # within 2 s of the write that run_a's mark made
+    state._last_write = time.monotonic()  # run_a's mark wrote just now (however slow this is)
+    state.poll_running([run_a, run_b])  # within 2 s of that write
 
     def on_disk() -> dict[str, str]:
         runs = json.loads((tmp_path / "sweep.json").read_text())["runs"]

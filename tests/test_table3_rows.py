@@ -22,7 +22,7 @@ def _write(path: Path, rows: list[dict[str, str]]) -> None:
 
 def _result(algo: str, mean: str, sd: str, seeds: str) -> dict[str, str]:
     return {"setting": SETTING, "env_id": "ovde/NoisyAnt-v0", "algorithm": algo,
-            "metric": "last8pct", "epochs_max": "100", "return_mean": mean,
+            "metric": "last8pct", "epochs_min": "100", "epochs_max": "100", "return_mean": mean,
             "return_spread": sd, "spread": "std", "seeds": seeds}
 
 
@@ -78,3 +78,18 @@ def test_docs_per_run_table_holds_each_committed_noisy_ant_run():
         row = (f"| {s['algo'].upper()} s{s['seed']} | {s['last_8pct_eval_return']:.2f} | "
                f"{s['wall_s']:.0f} s")
         assert row in doc, row
+
+
+def test_the_header_names_the_tables_spread_and_window(tmp_path):
+    mod = study_script("table3_rows")
+    # ovde table --spread half-std, and one run shorter than the 100-epoch window.
+    _write(tmp_path / "results.csv", [{**_result("dsac", "100.0", "2.0", "2"),
+                                       "spread": "half-std", "epochs_min": "50"}])
+    _write(tmp_path / "iqm.csv", [{"setting": SETTING, "algorithm": "dsac", "seeds": "2",
+                                   "iqm": "100", "ci_low": "98", "ci_high": "102"}])
+    _write(tmp_path / "pi.csv", [{"setting": "", "x": "", "y": "", "seeds_x": "", "seeds_y": "",
+                                  "p_x_gt_y": "0", "ci_low": "0", "ci_high": "0"}])
+    lines = mod.table3_rows(tmp_path).splitlines()
+    assert "the last 50-100 epochs" in lines[0]
+    assert lines[2].startswith("| algorithm | seeds | mean ± half std | IQM [95% CI] | paper")
+    assert lines[4] == "| DSAC | 2 | 100.00 ± 2.00 | 100.00 [98.00, 102.00] | 416.38 ± 42.16 |"

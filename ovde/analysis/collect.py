@@ -293,17 +293,18 @@ def read_run(path: str | Path) -> Run:
 
 
 def load_study(root: str | Path | Sequence[str | Path], finished_only: bool = False,
-               algos: Sequence[str] | None = None) -> Study:
+               algos: Sequence[str] | None = None, seeds: Sequence[int] | None = None
+               ) -> Study:
     """Read every run directory below ``root`` (one directory or several, read as one study)
     and find the setting and variant keys.
 
     Runs without a finished epoch are left out (``Study.skipped``); ConfigError if no run has
     one, or if two runs share setting, algorithm and seed (a sweep holds each run once). A
     run whose summary.json is damaged is left out with a note naming the repair; an
-    unfinished run gets a note, and with ``finished_only`` is left out too. ``algos`` keeps
-    only the runs of those algorithms (ConfigError naming the ones there are if an entry
-    matches no run), so that one sweep's runs of an algorithm can join another sweep's (for
-    example a grid's missing value that a main study already ran).
+    unfinished run gets a note, and with ``finished_only`` is left out too. ``algos`` and
+    ``seeds`` keep only the runs of those algorithms and seeds (ConfigError naming the ones
+    there are if an entry matches no run), so that some of one sweep's runs can join another
+    sweep's (for example a grid's missing value that a main study already ran).
     """
     roots = [root] if isinstance(root, str | Path) else list(root)
     if not roots:
@@ -312,12 +313,15 @@ def load_study(root: str | Path | Sequence[str | Path], finished_only: bool = Fa
     for r in roots:
         for d in find_run_dirs(r):
             dirs.setdefault(os.path.realpath(d), d)
-    where = ", ".join(str(r) for r in roots)
+    where = (f"sweep directory {roots[0]}" if len(roots) == 1
+             else "sweep directories " + ", ".join(str(r) for r in roots))
     runs: list[Run] = []
     skipped: list[Run] = []
     notes: list[str] = []
     wanted = None if algos is None else set(algos)
+    wanted_seeds = None if seeds is None else set(seeds)
     found_algos: set[str] = set()
+    found_seeds: set[int] = set()
     for d in sorted(dirs.values()):
         try:
             run = read_run(d)
@@ -326,7 +330,10 @@ def load_study(root: str | Path | Sequence[str | Path], finished_only: bool = Fa
                          f"{shlex.quote(str(d))}, or for a sweep: ovde sweep ... --repair)")
             continue
         found_algos.add(run.algo)
+        found_seeds.add(run.seed)
         if wanted is not None and run.algo not in wanted:
+            continue
+        if wanted_seeds is not None and run.seed not in wanted_seeds:
             continue
         if _edited_config(run):
             notes.append(f"{d / 'config.yaml'} was changed after the run finished (its "
@@ -341,13 +348,17 @@ def load_study(root: str | Path | Sequence[str | Path], finished_only: bool = Fa
                 continue
         (runs if run.epochs > 0 else skipped).append(run)
     if wanted is not None and wanted - found_algos:
-        raise ConfigError(f"--algos: no run of {', '.join(sorted(wanted - found_algos))} below "
+        raise ConfigError(f"--algos: no run of {', '.join(sorted(wanted - found_algos))} in "
                           f"{where} (its runs' algorithms: {', '.join(sorted(found_algos))})")
+    if wanted_seeds is not None and wanted_seeds - found_seeds:
+        missing = ", ".join(str(x) for x in sorted(wanted_seeds - found_seeds))
+        raise ConfigError(f"--seeds: no run of seed {missing} in {where} (its runs' seeds: "
+                          f"{', '.join(str(x) for x in sorted(found_seeds))})")
     if not runs and notes:
-        raise ConfigError(f"sweep directory {where}: no run left to read ({len(notes)} left "
+        raise ConfigError(f"{where}: no run left to read ({len(notes)} left "
                           f"out; the first: {notes[0]})")
     if not runs:
-        raise ConfigError(f"sweep directory {where}: none of its {len(skipped)} run "
+        raise ConfigError(f"{where}: none of its {len(skipped)} run "
                           "directories has a finished epoch yet")
     study = dataclasses.replace(describe(runs, skipped=[r.path for r in skipped]),
                                 notes=tuple(notes))

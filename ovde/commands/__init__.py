@@ -26,24 +26,38 @@ def writes_to(out: Path, flag_given: bool) -> Iterator[None]:
         raise ConfigError(f"{os_error_line(exc)}{hint}") from None
 
 
-def study_args(sweeps: list[str], out: str | None, algos: str | None) -> list[str] | None:
-    """Check ``ovde table`` / ``ovde plot``'s SWEEP list and parse ``--algos``: several
-    SWEEPs need ``--out`` (the default folder is named after the first, which would then
-    hold a mix of several sweeps under one sweep's name), and ``--algos`` is a
-    comma-separated list of registered algorithms (None: all)."""
+
+def study_args(sweeps: list[str], out: str | None, algos: str | None,
+               seeds: str | None = None) -> tuple[list[str] | None, tuple[int, ...] | None]:
+    """Check ``ovde table`` / ``ovde plot``'s SWEEP list and parse ``--algos`` (a
+    comma-separated list of registered algorithms) and ``--seeds`` (as ``ovde sweep``'s:
+    0-4, 0,2,5 or one seed); None for either: all. Several SWEEPs (after a folder named
+    twice is counted once) or a filter need ``--out``: the default folder is named after
+    the first SWEEP and is where that whole sweep's files go, so a mix of sweeps or a subset
+    of one would overwrite them under its name."""
+    import os
+
     from ovde.config import ConfigError
     from ovde.registry import ALGORITHMS
+    from ovde.sweep.spec import parse_seeds
 
-    if len(sweeps) > 1 and out is None:
-        raise ConfigError(f"{len(sweeps)} SWEEP directories are read as one study: name "
-                          "where its files go with --out DIR")
-    if algos is None:
-        return None
-    names = [a.strip() for a in algos.split(",") if a.strip()]
-    if not names:
-        raise ConfigError(f"--algos {algos!r}: names no algorithm")
-    unknown = [a for a in names if a not in ALGORITHMS]
-    if unknown:
-        raise ConfigError(f"--algos: unknown algorithm(s) {', '.join(unknown)} (known: "
-                          f"{', '.join(sorted(ALGORITHMS))})")
-    return names
+    distinct = len({os.path.realpath(s) for s in sweeps})
+    if out is None and (distinct > 1 or algos is not None or seeds is not None):
+        what = (f"{distinct} SWEEP directories are read as one study" if distinct > 1
+                else "--algos / --seeds choose some of the runs")
+        raise ConfigError(f"{what}: name where the files go with --out DIR (the default "
+                          "folder is the whole sweep's)")
+    names = None
+    if algos is not None:
+        names = [a.strip() for a in algos.split(",") if a.strip()]
+        if not names:
+            raise ConfigError(f"--algos {algos!r}: names no algorithm")
+        unknown = [a for a in names if a not in ALGORITHMS]
+        if unknown:
+            raise ConfigError(f"--algos: unknown algorithm(s) {', '.join(unknown)} (known: "
+                              f"{', '.join(sorted(ALGORITHMS))})")
+    try:
+        wanted_seeds = None if seeds is None else parse_seeds(seeds)
+    except ConfigError as exc:
+        raise ConfigError(f"--seeds {seeds!r}: {str(exc).split(': ', 1)[1]}") from None
+    return names, wanted_seeds

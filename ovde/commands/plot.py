@@ -19,8 +19,8 @@ examples:
   ovde plot runs/fig6 --kind runtime --out figures/      # Fig. 6
   ovde plot runs/fig7 --kind visits --from 100000 --to 135000   # Fig. 7a-c
   ovde plot runs/table5 --kind frg                       # Kaplan-Meier curves of first success
-  ovde plot runs/fig4c runs/table3 --algos ovde_g --kind sensitivity --out figures/fig4c
-                                              # a grid joined by a main study's ovde_g runs
+  ovde plot runs/fig4c runs/table3 --algos ovde_g --seeds 0-2 --kind sensitivity --out f4c
+                                  # a grid joined by a main study's ovde_g runs, seeds 0-2
 
 writes <kind>.png and <kind>.pdf into --out (visits: also visits.csv). docs/experiments.md
 explains each figure, docs/inspect.md the visit heatmaps.
@@ -34,9 +34,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("sweep", metavar="SWEEP", nargs="+",
                    help="a directory with run directories below it (at any depth); several "
-                        "are read as one study (then --out is needed)")
+                        "are read as one study (then, as with --algos or --seeds, --out is "
+                        "needed)")
     p.add_argument("--algos", default=None, metavar="LIST",
                    help="only the runs of these algorithms, comma-separated, e.g. ovde_g "
+                        "(default: all)")
+    p.add_argument("--seeds", default=None, metavar="S",
+                   help="only the runs of these seeds: a range 0-4, a list 0,2,5 or one seed "
                         "(default: all)")
     p.add_argument("--kind", required=True, metavar="K",
                    help="curves: mean evaluation return across seeds against the epoch with "
@@ -92,8 +96,8 @@ def main(args: argparse.Namespace) -> int:
     figures.moving_average([], args.smooth)  # type: ignore[arg-type]  # checks --smooth before anything is read
     from ovde.commands import study_args
 
-    algos = study_args(args.sweep, args.out, args.algos)
-    study = collect.load_study(args.sweep, algos=algos)
+    algos, seeds = study_args(args.sweep, args.out, args.algos, args.seeds)
+    study = collect.load_study(args.sweep, algos=algos, seeds=seeds)
     out = (Path(args.out) if args.out is not None  # never into the sweep's own directory
            else Path("figures", Path(args.sweep[0]).resolve().name))
     if out.exists() and not out.is_dir():

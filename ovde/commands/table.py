@@ -41,9 +41,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("sweep", metavar="SWEEP", nargs="+",
                    help="a directory with run directories below it (at any depth); several "
-                        "are read as one study (then --out is needed)")
+                        "are read as one study (then, as with --algos or --seeds, --out is "
+                        "needed)")
     p.add_argument("--algos", default=None, metavar="LIST",
                    help="only the runs of these algorithms, comma-separated, e.g. ovde_g "
+                        "(default: all)")
+    p.add_argument("--seeds", default=None, metavar="S",
+                   help="only the runs of these seeds: a range 0-4, a list 0,2,5 or one seed "
                         "(default: all)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="where the files go (default: tables/<SWEEP's name> in the current "
@@ -97,8 +101,9 @@ def main(args: argparse.Namespace) -> int:
     figures.moving_average([], args.smooth)  # type: ignore[arg-type]  # checks --smooth first
     from ovde.commands import study_args
 
-    algos = study_args(args.sweep, args.out, args.algos)
-    study = collect.load_study(args.sweep, finished_only=args.finished_only, algos=algos)
+    algos, seeds = study_args(args.sweep, args.out, args.algos, args.seeds)
+    study = collect.load_study(args.sweep, finished_only=args.finished_only, algos=algos,
+                               seeds=seeds)
     rows = tables.results(study, args.metric, args.last, args.spread)
     text = {"results.md": tables.results_markdown(rows, args.spread, args.last),
             "results.csv": tables.results_csv(rows, study, args.spread),
