@@ -8,13 +8,18 @@ description: >-
   ovde_g (noisy_ant.yaml), config for config, so its seeds 0-2 are that value's runs (as
   study 4a took study 3's; 3 runs, about 1.4 h of the machine, saved). The figure joins them:
   ovde plot studies/noisy_ant_alpha studies/noisy_ant --algos ovde_g --seeds 0-2 --kind
-  sensitivity --key ovd.explore_step --out studies/noisy_ant_alpha/figures. Fig. 4(c)'s metric: the mean evaluation return of the
-  last 100 epochs. Predictions. H1 (the paper: OVDE is robust to alpha): the returns at the
-  six values lie within each other's half-std bars and above DSAC's (noisy_ant.yaml). H0 (the
-  step is a no-op at this reward scale, as on the noisy pendulum: docs/reproduction.md, study
-  4a): the returns do not depend on alpha and equal DSAC's. A fall at the large values (0.25)
-  below DSAC with the small ones at DSAC's says the step acts and misleads; a rise says it
-  acts and helps.
+  sensitivity --key ovd.explore_step --out studies/noisy_ant_alpha/figures. Fig. 4(c)'s
+  metric: the mean evaluation return of the last 100 epochs. Predictions (rewritten in the
+  tenth session, before any run: the first H1 said "robust to alpha", which is App. E.7's
+  claim about beta, not Section 5.4's about alpha). H1 (Section 5.4: "alpha should be taken
+  in a suitable range"; too small "degenerates to DSAC", larger is "worse"): an inverted U,
+  the smallest values (0.0005, 0.001) at DSAC's return (noisy_ant.yaml), some middle value
+  (0.005-0.05) above DSAC's by more than the half-std bars, and 0.25 below that middle value.
+  H0 (the step is a no-op at this reward scale, as on the noisy pendulum: docs/reproduction.md,
+  study 4a): the returns do not depend on alpha and equal DSAC's. H1 is rejected if no middle
+  value is above both DSAC and 0.25 by more than the bars. A fall at 0.25 below DSAC with the
+  rest at DSAC's says the step acts and only misleads; a rise at the middle, that it acts and
+  helps.
 preset: paper-noisy-mujoco
 algos: [ovde_g]
 envs: [ovde/NoisyAnt-v0]
