@@ -67,3 +67,11 @@ def write_run(path: Path, returns, *, algo="dsac", seed=0, env_id=GC, env_kwargs
     if summary is not None:
         (path / "summary.json").write_text(json.dumps(summary))
     return path
+
+
+def write_csv(path: Path, rows: list[dict[str, str]]) -> None:
+    """``rows`` as a CSV file with their keys as the header (a table ``ovde table`` writes)."""
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)

@@ -3,21 +3,15 @@ tables equal its output on the committed tables."""
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import pytest
-from helpers import study_script
+from helpers import study_script, write_csv
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTING = "ovde/NoisyAnt-v0 horizon=100"
 
 
-def _write(path: Path, rows: list[dict[str, str]]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
 
 
 def _result(algo: str, mean: str, sd: str, seeds: str) -> dict[str, str]:
@@ -29,16 +23,16 @@ def _result(algo: str, mean: str, sd: str, seeds: str) -> dict[str, str]:
 def test_rows_by_hand(tmp_path):
     mod = study_script("table3_rows")
     # Listed out of order: the table puts DSAC before OVDE_G (Table 3's column order).
-    _write(tmp_path / "results.csv", [_result("ovde_g", "110.0", "5.0", "2"),
+    write_csv(tmp_path / "results.csv", [_result("ovde_g", "110.0", "5.0", "2"),
                                       _result("dsac", "100.0", "", "1")])
-    _write(tmp_path / "iqm.csv", [
+    write_csv(tmp_path / "iqm.csv", [
         {"setting": SETTING, "algorithm": "ovde_g", "seeds": "2", "iqm": "110",
          "ci_low": "105", "ci_high": "115"},
         {"setting": SETTING, "algorithm": "dsac", "seeds": "1", "iqm": "100",
          "ci_low": "100", "ci_high": "100"}])
     # pi.csv holds the pair once, as P(DSAC > OVDE_G) = 0.25 in [0, 0.5]; the table turns it
     # into P(OVDE_G > DSAC) = 0.75 in [0.5, 1].
-    _write(tmp_path / "pi.csv", [{"setting": SETTING, "x": "dsac", "y": "ovde_g", "seeds_x": "1",
+    write_csv(tmp_path / "pi.csv", [{"setting": SETTING, "x": "dsac", "y": "ovde_g", "seeds_x": "1",
                                   "seeds_y": "2", "p_x_gt_y": "0.25", "ci_low": "0.0",
                                   "ci_high": "0.5"}])
     lines = mod.table3_rows(tmp_path).splitlines()
@@ -83,11 +77,11 @@ def test_docs_per_run_table_holds_each_committed_noisy_ant_run():
 def test_the_header_names_the_tables_spread_and_window(tmp_path):
     mod = study_script("table3_rows")
     # ovde table --spread half-std, and one run shorter than the 100-epoch window.
-    _write(tmp_path / "results.csv", [{**_result("dsac", "100.0", "2.0", "2"),
+    write_csv(tmp_path / "results.csv", [{**_result("dsac", "100.0", "2.0", "2"),
                                        "spread": "half-std", "epochs_min": "50"}])
-    _write(tmp_path / "iqm.csv", [{"setting": SETTING, "algorithm": "dsac", "seeds": "2",
+    write_csv(tmp_path / "iqm.csv", [{"setting": SETTING, "algorithm": "dsac", "seeds": "2",
                                    "iqm": "100", "ci_low": "98", "ci_high": "102"}])
-    _write(tmp_path / "pi.csv", [{"setting": "", "x": "", "y": "", "seeds_x": "", "seeds_y": "",
+    write_csv(tmp_path / "pi.csv", [{"setting": "", "x": "", "y": "", "seeds_x": "", "seeds_y": "",
                                   "p_x_gt_y": "0", "ci_low": "0", "ci_high": "0"}])
     lines = mod.table3_rows(tmp_path).splitlines()
     assert "the last 50-100 epochs" in lines[0]

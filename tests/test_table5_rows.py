@@ -3,21 +3,15 @@ its output on the committed tables."""
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import pytest
-from helpers import study_script
+from helpers import study_script, write_csv
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTING = "ovde/GridChaos-v0 noise=E noise_model=mapped"
 
 
-def _write(path: Path, rows: list[dict[str, str]]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
 
 
 def _result(algo: str, mean: str, sd: str, seeds: str, scores: str, **kw: str) -> dict:
@@ -35,13 +29,13 @@ def test_rows_by_hand(tmp_path):
     mod = study_script("table5_rows")
     # Two seeds of ovde_g with last-100 returns 3 and 1: mean 2, sample std sqrt(2) = 1.414,
     # population std 1.
-    _write(tmp_path / "results.csv", [
+    write_csv(tmp_path / "results.csv", [
         _result("ovde_g [explore_step=0.05]", "2.0", "1.4142135623730951", "2", "3.0;1.0"),
         _result("dsac", "0.0", "", "1", "0.0"),
         # A seed without evaluations has a blank score, left out as ovde table leaves it out.
         _result("ovde_g_full [explore_step=25]", "0.0", "0.0", "2", "0.0;0.0;"),
     ])
-    _write(tmp_path / "survival.csv", [
+    write_csv(tmp_path / "survival.csv", [
         _survival("ovde_g [explore_step=0.05]", "evaluation", "2", "2", "300", "410.0"),
         _survival("ovde_g [explore_step=0.05]", "training", "2", "1", "500", "inf"),
         _survival("dsac", "evaluation", "1", "0", "1350+", "inf"),
@@ -74,8 +68,8 @@ def test_rows_by_hand(tmp_path):
 ])
 def test_tables_that_are_not_a_table5_row_are_refused(tmp_path, change, message):
     mod = study_script("table5_rows")
-    _write(tmp_path / "results.csv", [{**_result("dsac", "0.0", "", "1", "0.0"), **change}])
-    _write(tmp_path / "survival.csv", [
+    write_csv(tmp_path / "results.csv", [{**_result("dsac", "0.0", "", "1", "0.0"), **change}])
+    write_csv(tmp_path / "survival.csv", [
         _survival("dsac", "evaluation", "1", "0", "1350+", "inf"),
         _survival("dsac", "training", "1", "0", "1350+", "inf"),
     ])
@@ -86,9 +80,9 @@ def test_tables_that_are_not_a_table5_row_are_refused(tmp_path, change, message)
 def test_two_variants_of_one_algorithm_keep_their_labels(tmp_path):
     mod = study_script("table5_rows")
     a, b = "ovde_g [explore_step=0.05]", "ovde_g [explore_step=25]"
-    _write(tmp_path / "results.csv", [_result(a, "1.0", "0.0", "2", "1.0;1.0"),
+    write_csv(tmp_path / "results.csv", [_result(a, "1.0", "0.0", "2", "1.0;1.0"),
                                       _result(b, "nan", "", "2", "nan;")])
-    _write(tmp_path / "survival.csv", [_survival(x, k, "2", "0", "1350+", "")
+    write_csv(tmp_path / "survival.csv", [_survival(x, k, "2", "0", "1350+", "")
                                        for x in (a, b) for k in ("evaluation", "training")])
     lines = mod.table5_rows(tmp_path, "E").splitlines()
     assert lines[2].startswith(f"| {a} | 2 | 1.00 +- 0.00 (+- 0.00; pop. 0.00) | 0/2, 1350+, - |")

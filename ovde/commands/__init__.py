@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 from collections.abc import Iterator
 from pathlib import Path
@@ -25,6 +26,22 @@ def writes_to(out: Path, flag_given: bool) -> Iterator[None]:
         hint = "" if flag_given else "; write the files elsewhere with --out DIR"
         raise ConfigError(f"{os_error_line(exc)}{hint}") from None
 
+
+
+
+def add_study_args(p: argparse.ArgumentParser) -> None:
+    """``ovde table`` / ``ovde plot``'s SWEEP list, ``--algos`` and ``--seeds`` (checked by
+    :func:`study_args`)."""
+    p.add_argument("sweep", metavar="SWEEP", nargs="+",
+                   help="a directory with run directories below it (at any depth); several "
+                        "are read as one study (then, as with --algos or --seeds, --out is "
+                        "needed)")
+    p.add_argument("--algos", default=None, metavar="LIST",
+                   help="only the runs of these algorithms, comma-separated, e.g. ovde_g "
+                        "(default: all)")
+    p.add_argument("--seeds", default=None, metavar="S",
+                   help="only the runs of these seeds: a range 0-4, a list 0,2,5 or one seed "
+                        "(default: all)")
 
 
 def study_args(sweeps: list[str], out: str | None, algos: str | None,

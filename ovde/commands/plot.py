@@ -32,16 +32,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "plot", help="learning curves, sensitivity, runtime or state-visit figures of a sweep",
         description="Draw one figure of the runs below SWEEP as PNG and PDF.",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("sweep", metavar="SWEEP", nargs="+",
-                   help="a directory with run directories below it (at any depth); several "
-                        "are read as one study (then, as with --algos or --seeds, --out is "
-                        "needed)")
-    p.add_argument("--algos", default=None, metavar="LIST",
-                   help="only the runs of these algorithms, comma-separated, e.g. ovde_g "
-                        "(default: all)")
-    p.add_argument("--seeds", default=None, metavar="S",
-                   help="only the runs of these seeds: a range 0-4, a list 0,2,5 or one seed "
-                        "(default: all)")
+    from ovde.commands import add_study_args
+
+    add_study_args(p)
     p.add_argument("--kind", required=True, metavar="K",
                    help="curves: mean evaluation return across seeds against the epoch with "
                         "a shaded spread; sensitivity: final return against a grid parameter "
