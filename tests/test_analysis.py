@@ -674,3 +674,16 @@ def test_command_modules_import_nothing_heavy():
             elif isinstance(node, ast.ImportFrom):
                 top.append((node.module or "").split(".")[0])
         assert top and not heavy & set(top), (name, top)
+
+
+def test_plot_finished_only_leaves_out_an_unfinished_run(tmp_path, capsys):
+    root = tmp_path / "s"
+    write_run(root / "done", [1.0] * 3, summary={"wall_s": 3.0, "env_steps": 300})
+    write_run(root / "going", [2.0] * 3, seed=1)  # 300 of its 100,000 steps, no summary.json
+    assert main(["plot", str(root), "--kind", "curves", "--out", str(tmp_path / "a")]) == 0
+    out, err = capsys.readouterr()
+    assert "(2 runs)" in out and "going is unfinished" in err
+    assert main(["plot", str(root), "--kind", "curves", "--out", str(tmp_path / "b"),
+                 "--finished-only"]) == 0
+    out, err = capsys.readouterr()
+    assert "(1 runs)" in out and "left out (--finished-only)" in err

@@ -30,8 +30,8 @@ def writes_to(out: Path, flag_given: bool) -> Iterator[None]:
 
 
 def add_study_args(p: argparse.ArgumentParser) -> None:
-    """``ovde table`` / ``ovde plot``'s SWEEP list, ``--algos`` and ``--seeds`` (checked by
-    :func:`study_args`)."""
+    """``ovde table`` / ``ovde plot``'s SWEEP list, ``--algos``, ``--seeds`` (checked by
+    :func:`study_args`) and ``--finished-only``."""
     p.add_argument("sweep", metavar="SWEEP", nargs="+",
                    help="a directory with run directories below it (at any depth); several "
                         "are read as one study (then, as with --algos or --seeds, --out is "
@@ -39,6 +39,9 @@ def add_study_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--algos", default=None, metavar="LIST",
                    help="only the runs of these algorithms, comma-separated, e.g. ovde_g "
                         "(default: all)")
+    p.add_argument("--finished-only", action="store_true",
+                   help="leave out runs that have not reached their total_steps (default: "
+                        "average each over the epochs it has, with a note naming it)")
     p.add_argument("--seeds", default=None, metavar="S",
                    help="only the runs of these seeds: a range 0-4, a list 0,2,5 or one seed "
                         "(default: all)")

@@ -90,7 +90,8 @@ def main(args: argparse.Namespace) -> int:
     from ovde.commands import study_args
 
     algos, seeds = study_args(args.sweep, args.out, args.algos, args.seeds)
-    study = collect.load_study(args.sweep, algos=algos, seeds=seeds)
+    study = collect.load_study(args.sweep, finished_only=args.finished_only, algos=algos,
+                               seeds=seeds)
     out = (Path(args.out) if args.out is not None  # never into the sweep's own directory
            else Path("figures", Path(args.sweep[0]).resolve().name))
     if out.exists() and not out.is_dir():

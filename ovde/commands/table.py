@@ -65,9 +65,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "epochs, as ovde plot --kind curves (default: 10; 1: none)")
     p.add_argument("--reps", type=int, default=2000, metavar="R",
                    help="bootstrap replications of the IQM and PI intervals (default: 2000)")
-    p.add_argument("--finished-only", action="store_true",
-                   help="leave out runs that have not reached their total_steps (default: "
-                        "average each over the epochs it has, with a note naming it)")
     p.add_argument("--seed", type=int, default=0, metavar="S",
                    help="seed of the bootstrap's random generator (default: 0)")
 
