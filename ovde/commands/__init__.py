@@ -27,8 +27,6 @@ def writes_to(out: Path, flag_given: bool) -> Iterator[None]:
         raise ConfigError(f"{os_error_line(exc)}{hint}") from None
 
 
-
-
 def add_study_args(p: argparse.ArgumentParser) -> None:
     """``ovde table`` / ``ovde plot``'s SWEEP list, ``--algos``, ``--seeds`` (checked by
     :func:`study_args`) and ``--finished-only``."""
