@@ -5,8 +5,8 @@ description: >-
   steps), DSAC, DOAC, OVDE_G and OVDE_Q with the presets' reading of the OVD step, seeds 0-4,
   as studies/noisy_ant.yaml. Why last: in the probe (studies/noisy_spread_probe.yaml) the
   return's spread does not grow with the noise's size (0.94 / 0.92 at std 0.5 against 0.001),
-  as on N-Ant, so under our reading of the noise the task tests the budget more than the
-  principle. The paper (2500 epochs): OVDE_G 445.28 against DSAC 431.39 (Table 3).
+  as on N-Ant, so under our reading of the noise the task tests the learners more than the
+  principle. The paper (Table 3, at the same 1250 epochs): OVDE_G 445.28 against DSAC 431.39.
   Predictions. H1 (the paper's claim): P(OVDE_G > DSAC) with its interval above 0.5. H0: the
   interval contains 0.5. As on N-Ant, the probe predicts H0 with sigma_aleatoric not higher in
   region 0 (no signal); H1 there would mean the gain comes from something other than the

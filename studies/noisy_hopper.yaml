@@ -8,8 +8,8 @@ description: >-
   (2.25 times at 0.5 against 0.1, sqrt(5) = 2.24), so the noise is a signal the critics could
   learn; but the 40,000-step policy stood still, its region-0 states were the first steps
   after a reset and the region held 6.4 steps, so the regions mix and the return is not
-  heteroscedastic across them as trained (1.46 against 2.41). The paper (2500 epochs): OVDE_G
-  252.09 against DSAC 244.53 (Table 3), a gain of 3%, inside its stds.
+  heteroscedastic across them as trained (1.46 against 2.41). The paper (Table 3, at the same 1250 epochs): OVDE_G
+  252.09 against DSAC 244.53, a gain of 3%, inside its stds.
   Predictions. H1 (the paper's claim, and the principle at work): OVDE_G above DSAC,
   P(OVDE_G > DSAC) with its interval above 0.5, and by_region.py showing the critics'
   sigma_aleatoric higher in region 0 and OVDE_G's shift lowering it at well over half the

@@ -8,7 +8,7 @@ description: >-
   regions. From states of the noisy region the return's std is 2.0 times that from the calm
   one, and the noisy region holds for whole episodes. On N-Ant and N-HalfCheetah the return's
   spread barely depends on the noise's size (0.79-1.37 times for a 22 times larger std). So this is where OVDE's principle has a
-  signal to act on. The paper (2500 epochs): OVDE_G -23.41 against DSAC -25.31 (Table 3).
+  signal to act on. The paper (Table 3, at the same 1250 epochs): OVDE_G -23.41 against DSAC -25.31 and DOAC -39.13.
   Predictions. H1 (the paper's claim, and the principle at work): OVDE_G above DSAC,
   P(OVDE_G > DSAC) with its interval above 0.5, and by_region.py showing the critics'
   sigma_aleatoric higher in region 0 and OVDE_G's shift lowering it at well over half the
