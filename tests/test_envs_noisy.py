@@ -207,6 +207,30 @@ def test_mujoco_pusher_action_is_normalised() -> None:
     env.close()
 
 
+@needs_mujoco
+def test_mujoco_pusher_reward_charges_the_noise_as_control_cost() -> None:
+    # Our reading (docs/envs.md, "an open question about this reading"): the v5 task computes
+    # its control cost, 0.1 * |torque|^2, from the perturbed action, so under the zero action
+    # the reward's control term is exactly the noise's: 0.1 * sum((2 * clip(noise, -1, 1))^2)
+    # (the [-1, 1] action is scaled by 2 to Pusher's torques). Pusher's task lies in region 0:
+    # fingertip, object and goal all have y < 0 at reset.
+    env = gym.make("ovde/NoisyPusher-v0", noise_prob=1.0)
+    obs, _ = env.reset(seed=0)
+    assert obs[15] < 0 and obs[18] < 0 and obs[21] < 0
+    zero = np.zeros(7, np.float32)
+    for _ in range(20):
+        _, _, _, _, info = env.step(zero)
+        applied = np.clip(info["action_noise"], -1.0, 1.0).astype(np.float32)
+        assert info["reward_ctrl"] == pytest.approx(-0.1 * float(np.sum((2.0 * applied) ** 2)),
+                                                    rel=1e-5)
+    env.close()
+    mod = study_script("noise_ctrl_cost")
+    # The expected charge in region 0: 0.5 * 0.1 * 7 * 4 * E[min(n^2, 1)], n ~ N(0, 0.5), about
+    # 0.52 per step (E[min(n^2, 1)] = 0.371); 4,000 steps leave a standard error near 1%.
+    assert 0.5 * mod.ctrl_charge("ovde/NoisyPusher-v0", 0, 4000) == pytest.approx(-0.52,
+                                                                                  rel=0.05)
+
+
 def _pendulum_lqr_returns(noise_var, episodes: int = 8) -> list[float]:
     """Returns of ``studies/idp_controller.py``'s LQR controller (it knows the model: linearised
     about the upright state, the true MuJoCo state, actions clipped to [-1, 1]) on the noisy

@@ -1,0 +1,81 @@
+"""How much of a noisy MuJoCo task's reward our action noise charges as control cost.
+
+Our noise (``ovde.envs.noisy.HeteroscedasticActionNoise``) perturbs the action before the base
+v5 task steps, and the v5 tasks compute their control cost from the action they are given. So
+the agent pays for the noise in its reward, apart from what the noise does to the dynamics.
+This measures that charge through the real envs: it plays the zero action (which minimises
+the expected cost of ``clip(a + noise)``: the cost is convex and symmetric in it) from reset
+states with the noise of one region forced on every step, and reports the mean of the base
+task's ``reward_ctrl`` per step, times the gust probability, and per ``horizon`` steps. It
+also prints where Pusher's task lies in its region coordinate (fingertip y) at reset.
+
+    python studies/noise_ctrl_cost.py [--steps 20000] [--out studies/noise_ctrl_cost.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import ovde.envs  # noqa: F401  (registers the ovde/ ids)
+
+TASKS = ("ovde/NoisyAnt-v0", "ovde/NoisyHalfCheetah-v0", "ovde/NoisyHopper-v0",
+         "ovde/NoisyPusher-v0")
+
+
+def ctrl_charge(env_id: str, region: int, steps: int, seed: int = 0) -> float:
+    """Mean ``reward_ctrl`` per step of the zero action with region ``region``'s gust on every
+    step (negative: a cost), over ``steps`` steps from fresh resets."""
+    env = gym.make(env_id, disable_env_checker=True)
+    noise = env.unwrapped.noise
+    noise.noise_prob = 1.0
+    noise.region_of = lambda obs: region  # type: ignore[method-assign]
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    total, n = 0.0, 0
+    env.reset(seed=seed)
+    while n < steps:
+        _, _, terminated, truncated, info = env.step(zero)
+        total += float(info["reward_ctrl"])
+        n += 1
+        if terminated or truncated:
+            env.reset()
+    env.close()
+    return total / n
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", type=int, default=20000)
+    p.add_argument("--out", type=Path, default=Path("studies/noise_ctrl_cost.md"))
+    a = p.parse_args(argv)
+    lines = [
+        "The control cost our action noise charges (`studies/noise_ctrl_cost.py`): the base "
+        "task's `reward_ctrl` under the zero action with a region's gust forced on, times the "
+        "gust probability 0.5; per step and per 100 steps (the horizon). It is the least any "
+        f"policy pays for the noise in that region. {a.steps} steps a cell.", "",
+        "| task | region 0 (var 0.5), per step | per 100 steps | region 1 (var 0.1), per step "
+        "| per 100 steps |", "|---|---:|---:|---:|---:|"]
+    for env_id in TASKS:
+        prob = gym.make(env_id, disable_env_checker=True).unwrapped.noise.noise_prob
+        c = [prob * ctrl_charge(env_id, r, a.steps) for r in (0, 1)]
+        lines.append(f"| {env_id} | {c[0]:.4f} | {100 * c[0]:.2f} | {c[1]:.4f} | "
+                     f"{100 * c[1]:.2f} |")
+    env = gym.make("ovde/NoisyPusher-v0", disable_env_checker=True)
+    tips, objs, goals = [], [], []
+    for s in range(200):
+        obs, _ = env.reset(seed=s)
+        tips.append(obs[15]), objs.append(obs[18]), goals.append(obs[21])
+    lines += ["", "Pusher's region coordinate (fingertip y, obs[15]; region 0 where y < 0) and the "
+              "object's and goal's y at 200 resets: fingertip "
+              f"{min(tips):.3f} to {max(tips):.3f}, object {min(objs):.3f} to {max(objs):.3f}, "
+              f"goal {min(goals):.3f} to {max(goals):.3f}."]
+    text = "\n".join(lines) + "\n"
+    a.out.write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
