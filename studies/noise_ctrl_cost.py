@@ -3,13 +3,21 @@
 Our noise (``ovde.envs.noisy.HeteroscedasticActionNoise``) perturbs the action before the base
 v5 task steps, and the v5 tasks compute their control cost from the action they are given. So
 the agent pays for the noise in its reward, apart from what the noise does to the dynamics.
-This measures that charge through the real envs: it plays the zero action (which minimises
-the expected cost of ``clip(a + noise)``: the cost is convex and symmetric in it) from reset
-states with the noise of one region forced on every step, and reports the mean of the base
-task's ``reward_ctrl`` per step, times the gust probability, and per ``horizon`` steps. It
-also prints where Pusher's task lies in its region coordinate (fingertip y) at reset.
+This measures that charge through the real envs in two ways.
+
+- By region: the zero action from reset states with one region's gust forced on every step;
+  the mean of the base task's ``reward_ctrl`` per step, times the gust probability, and per
+  100 steps (the horizon). The zero action gives the least total control cost under the
+  noise (the expected cost of ``clip(a + noise)`` is symmetric and increasing in each |a_i|),
+  so this is the least control cost any policy pays in that region, where without the noise
+  the zero action pays 0. It also prints where Pusher's task lies in its region coordinate
+  (fingertip y) at reset.
+- At a trained policy (``--run RUN``): its deterministic policy's evaluation episodes (seeds
+  1000, 1001, ...), the control cost the task charged against the cost of the same actions
+  without the noise; their difference is what the noise added to this policy's cost.
 
     python studies/noise_ctrl_cost.py [--steps 20000] [--out studies/noise_ctrl_cost.md]
+    python studies/noise_ctrl_cost.py --run studies/noisy_ant/runs/RUN [--episodes 10]
 """
 
 from __future__ import annotations
@@ -46,16 +54,65 @@ def ctrl_charge(env_id: str, region: int, steps: int, seed: int = 0) -> float:
     return total / n
 
 
+def _ctrl_cost_of(base: gym.Env, action: np.ndarray) -> float:
+    """The base v5 task's control cost of ``action`` (in the noisy task's [-1, 1] units)."""
+    u = base.unwrapped
+    weight = getattr(u, "_ctrl_cost_weight", None)
+    if weight is None:
+        weight = u._reward_control_weight  # Pusher
+    scale = float(u.action_space.high[0])  # Pusher's torques are [-2, 2]; the others [-1, 1]
+    return float(weight) * float(np.sum(np.square(scale * np.asarray(action, np.float64))))
+
+
+def at_policy(run: Path, episodes: int) -> str:
+    """The noise's share of a trained policy's control cost over its evaluation episodes."""
+    from ovde.agent import load
+
+    agent = load(run)
+    env = agent.make_env(None)
+    base = env.unwrapped.noise.env
+    charged = clean = 0.0
+    steps = region0 = 0
+    returns = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=1000 + ep)
+        done, ret = False, 0.0
+        while not done:
+            action, _ = agent.predict(obs, deterministic=True)
+            obs, r, terminated, truncated, info = env.step(action)
+            ret += float(r)
+            charged -= float(info["reward_ctrl"])
+            clean += _ctrl_cost_of(base, action)
+            region0 += int(info["noise_region"] == 0)
+            steps += 1
+            done = terminated or truncated
+        returns.append(ret)
+    e = float(episodes)
+    return (f"| {run.name} | {episodes} | {np.mean(returns):.2f} | {region0 / steps:.3f} | "
+            f"{charged / e:.2f} | {clean / e:.2f} | {(charged - clean) / e:.2f} |")
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=20000)
     p.add_argument("--out", type=Path, default=Path("studies/noise_ctrl_cost.md"))
+    p.add_argument("--run", type=Path, action="append", default=[],
+                   help="a finished run directory (repeatable): measure at its policy instead")
+    p.add_argument("--episodes", type=int, default=10)
     a = p.parse_args(argv)
+    if a.run:
+        print("| run | episodes | mean return | share of steps in region 0 | control cost per "
+              "episode, charged | the same actions without the noise | the noise's part |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
+        for run in a.run:
+            print(at_policy(run, a.episodes), flush=True)
+        return
     lines = [
         "The control cost our action noise charges (`studies/noise_ctrl_cost.py`): the base "
         "task's `reward_ctrl` under the zero action with a region's gust forced on, times the "
-        "gust probability 0.5; per step and per 100 steps (the horizon). It is the least any "
-        f"policy pays for the noise in that region. {a.steps} steps a cell.", "",
+        "gust probability 0.5; per step and per 100 steps (the horizon). It is the least control "
+        "cost any policy pays in that region (without the noise the zero action pays 0). "
+        f"{a.steps} steps a cell.", "",
         "| task | region 0 (var 0.5), per step | per 100 steps | region 1 (var 0.1), per step "
         "| per 100 steps |", "|---|---:|---:|---:|---:|"]
     for env_id in TASKS:

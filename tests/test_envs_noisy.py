@@ -225,9 +225,12 @@ def test_mujoco_pusher_reward_charges_the_noise_as_control_cost() -> None:
                                                     rel=1e-5)
     env.close()
     mod = study_script("noise_ctrl_cost")
-    # The expected charge in region 0: 0.5 * 0.1 * 7 * 4 * E[min(n^2, 1)], n ~ N(0, 0.5), about
-    # 0.52 per step (E[min(n^2, 1)] = 0.371); 4,000 steps leave a standard error near 1%.
-    assert 0.5 * mod.ctrl_charge("ovde/NoisyPusher-v0", 0, 4000) == pytest.approx(-0.52,
+    # The expected charge: 0.5 * 0.1 * 7 * 4 * E[min(n^2, 1)], n ~ N(0, var): in region 0 (var
+    # 0.5, E = 0.3711) 0.5195 per step, in region 1 (var 0.1, E = 0.0997) 0.1396; 4,000 steps
+    # leave a relative standard error under 1%.
+    assert 0.5 * mod.ctrl_charge("ovde/NoisyPusher-v0", 0, 4000) == pytest.approx(-0.5195,
+                                                                                  rel=0.05)
+    assert 0.5 * mod.ctrl_charge("ovde/NoisyPusher-v0", 1, 4000) == pytest.approx(-0.1396,
                                                                                   rel=0.05)
 
 
