@@ -1,0 +1,99 @@
+"""A controller that knows the model, for Pusher: the check docs/envs.md's rule asks for.
+
+Work in progress (issue 21, eleventh session). The question it is for: under which reading of
+the noise is Table 3's N-Pusher row (DSAC -25.31, OVDE_G -23.41) possible? It is MPPI (model
+predictive path integral control) with the true MuJoCo model as its model: at each step it
+samples ``K`` torque sequences of ``H`` steps around its previous plan, rolls each out on a copy
+of the simulator's state without noise, scores it by Pusher-v5's own reward (distance of object
+to goal, half the fingertip-to-object distance, 0.1 |torque|^2), and plays the first action of
+the exponentially weighted mean. Each episode reports the return under two readings of the
+noise: as the task charged it (the control cost of the perturbed action, our current reading)
+and with the control cost charged on the commanded action (reading (a) of docs/envs.md).
+
+Status (the defaults, seeds 0-2): noise-free it reached -60.99, -34.67 and -43.87; with the
+noise on, -110.07, -94.82 and -100.99 as charged and -62.88, -44.07 and -49.78 with the
+control cost on the commanded action. So the noise costs this planner about 50 an episode as
+charged and about 3-9 otherwise. Its noise-free level is short of Table 3's -25.31, so it does
+not yet say whether the row is possible under either reading; its settings need a search
+before its numbers can bound anything.
+
+    python studies/pusher_controller.py [--noisy] [--episodes 3] [--K 32] [--H 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import ovde.envs  # noqa: F401  (registers the ovde/ ids)
+
+TIP, OBJECT, GOAL = 10, 11, 12  # Pusher-v5's body ids: tips_arm, object, goal
+
+
+def reward(d: mujoco.MjData, torque: np.ndarray) -> float:
+    """Pusher-v5's reward of a state reached with ``torque``."""
+    return float(-np.linalg.norm(d.xpos[OBJECT] - d.xpos[GOAL])
+                 - 0.5 * np.linalg.norm(d.xpos[OBJECT] - d.xpos[TIP])
+                 - 0.1 * np.sum(torque ** 2))
+
+
+def plan(m: mujoco.MjModel, d0: mujoco.MjData, mean: np.ndarray, k: int, sigma: float,
+         lam: float, frame_skip: int, scratch: mujoco.MjData,
+         rng: np.random.Generator) -> np.ndarray:
+    """One MPPI update of the (H, 7) torque plan ``mean`` from the state ``d0``."""
+    samples = np.clip(mean[None] + sigma * rng.standard_normal((k, *mean.shape)), -2.0, 2.0)
+    scores = np.zeros(k)
+    for i in range(k):
+        mujoco.mj_copyData(scratch, m, d0)
+        for h in range(mean.shape[0]):
+            scratch.ctrl[:] = samples[i, h]
+            for _ in range(frame_skip):
+                mujoco.mj_step(m, scratch)
+            scores[i] += reward(scratch, samples[i, h])
+    w = np.exp((scores - scores.max()) / lam)
+    return np.asarray(np.tensordot(w / w.sum(), samples, axes=1))
+
+
+def episode(seed: int, noisy: bool, k: int, horizon: int, sigma: float,
+            lam: float) -> tuple[float, float]:
+    """(return as charged, return with the control cost on the commanded action)."""
+    env = gym.make("ovde/NoisyPusher-v0", noise_prob=0.5 if noisy else 0.0)
+    env.reset(seed=seed)
+    base = env.unwrapped.noise.env.unwrapped
+    m, d = base.model, base.data
+    scratch, rng = mujoco.MjData(m), np.random.default_rng(seed)
+    mean = np.zeros((horizon, 7))
+    charged = commanded = 0.0
+    for _ in range(100):
+        mean = plan(m, d, mean, k, sigma, lam, base.frame_skip, scratch, rng)
+        torque = mean[0].copy()
+        _, r, terminated, truncated, info = env.step((torque / 2.0).astype(np.float32))
+        charged += float(r)
+        commanded += float(r) - float(info["reward_ctrl"]) - 0.1 * float(np.sum(torque ** 2))
+        mean = np.vstack([mean[1:], mean[-1:]])
+        if terminated or truncated:
+            break
+    env.close()
+    return charged, commanded
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--noisy", action="store_true", help="the task's noise on (default: off)")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--K", type=int, default=32)
+    p.add_argument("--H", type=int, default=20)
+    p.add_argument("--sigma", type=float, default=0.3)
+    p.add_argument("--lam", type=float, default=0.3)
+    a = p.parse_args(argv)
+    for s in range(a.episodes):
+        charged, commanded = episode(s, a.noisy, a.K, a.H, a.sigma, a.lam)
+        print(f"seed {s}: return {charged:.2f} (control cost on the commanded action: "
+              f"{commanded:.2f})", flush=True)
+
+
+if __name__ == "__main__":
+    main()
