@@ -36,11 +36,10 @@ TASKS = ("ovde/NoisyAnt-v0", "ovde/NoisyHalfCheetah-v0", "ovde/NoisyHopper-v0",
 
 def ctrl_charge(env_id: str, region: int, steps: int, seed: int = 0) -> float:
     """Mean ``reward_ctrl`` per step of the zero action with region ``region``'s gust on every
-    step (negative: a cost), over ``steps`` steps from fresh resets."""
-    env = gym.make(env_id, disable_env_checker=True)
-    noise = env.unwrapped.noise
-    noise.noise_prob = 1.0
-    noise.region_of = lambda obs: region  # type: ignore[method-assign]
+    step (negative: a cost), over ``steps`` steps from fresh resets: the task with
+    ``noise_prob`` 1 and that region's variance in both regions."""
+    var = gym.make(env_id, disable_env_checker=True).unwrapped.noise.noise_var[region]
+    env = gym.make(env_id, disable_env_checker=True, noise_prob=1.0, noise_var=(var, var))
     zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     total, n = 0.0, 0
     env.reset(seed=seed)
@@ -55,13 +54,13 @@ def ctrl_charge(env_id: str, region: int, steps: int, seed: int = 0) -> float:
 
 
 def _ctrl_cost_of(base: gym.Env, action: np.ndarray) -> float:
-    """The base v5 task's control cost of ``action`` (in the noisy task's [-1, 1] units)."""
+    """The base v5 task's own control cost of ``action`` (in the noisy task's [-1, 1] units;
+    ``base`` is what the noise wraps: Pusher's ``RescaleAction`` to its [-2, 2] torques)."""
+    torque = base.action(action) if isinstance(base, gym.ActionWrapper) else action
     u = base.unwrapped
-    weight = getattr(u, "_ctrl_cost_weight", None)
-    if weight is None:
-        weight = u._reward_control_weight  # Pusher
-    scale = float(u.action_space.high[0])  # Pusher's torques are [-2, 2]; the others [-1, 1]
-    return float(weight) * float(np.sum(np.square(scale * np.asarray(action, np.float64))))
+    if hasattr(u, "control_cost"):  # Ant, HalfCheetah, Hopper
+        return float(u.control_cost(torque))
+    return -float(u._get_rew(torque)[1]["reward_ctrl"])  # Pusher
 
 
 def at_policy(run: Path, episodes: int) -> str:
@@ -116,19 +115,17 @@ def main(argv: list[str] | None = None) -> None:
         "| task | region 0 (var 0.5), per step | per 100 steps | region 1 (var 0.1), per step "
         "| per 100 steps |", "|---|---:|---:|---:|---:|"]
     for env_id in TASKS:
-        prob = gym.make(env_id, disable_env_checker=True).unwrapped.noise.noise_prob
+        prob = gym.make(env_id, disable_env_checker=True).unwrapped.noise.noise_prob  # 0.5
         c = [prob * ctrl_charge(env_id, r, a.steps) for r in (0, 1)]
         lines.append(f"| {env_id} | {c[0]:.4f} | {100 * c[0]:.2f} | {c[1]:.4f} | "
                      f"{100 * c[1]:.2f} |")
     env = gym.make("ovde/NoisyPusher-v0", disable_env_checker=True)
-    tips, objs, goals = [], [], []
-    for s in range(200):
-        obs, _ = env.reset(seed=s)
-        tips.append(obs[15]), objs.append(obs[18]), goals.append(obs[21])
+    ys = np.array([env.reset(seed=s)[0][[15, 18, 21]] for s in range(200)])
+    (tip_lo, obj_lo, goal_lo), (tip_hi, obj_hi, goal_hi) = ys.min(0), ys.max(0)
     lines += ["", "Pusher's region coordinate (fingertip y, obs[15]; region 0 where y < 0) and the "
               "object's and goal's y at 200 resets: fingertip "
-              f"{min(tips):.3f} to {max(tips):.3f}, object {min(objs):.3f} to {max(objs):.3f}, "
-              f"goal {min(goals):.3f} to {max(goals):.3f}."]
+              f"{tip_lo:.3f} to {tip_hi:.3f}, object {obj_lo:.3f} to {obj_hi:.3f}, "
+              f"goal {goal_lo:.3f} to {goal_hi:.3f}."]
     text = "\n".join(lines) + "\n"
     a.out.write_text(text)
     print(text)

@@ -12,8 +12,8 @@ and with the control cost charged on the commanded action (reading (a) of docs/e
 
 Status (the defaults, seeds 0-2): noise-free it reached -60.99, -34.67 and -43.87; with the
 noise on, -110.07, -94.82 and -100.99 as charged and -62.88, -44.07 and -49.78 with the
-control cost on the commanded action. So the noise costs this planner about 50 an episode as
-charged and about 3-9 otherwise. Its noise-free level is short of Table 3's -25.31, so it does
+control cost on the commanded action. So the noise costs this planner 49-60 an episode as
+charged and 2-9 otherwise. Its noise-free level is short of Table 3's -25.31, so it does
 not yet say whether the row is possible under either reading; its settings need a search
 before its numbers can bound anything.
 
@@ -30,29 +30,29 @@ import numpy as np
 
 import ovde.envs  # noqa: F401  (registers the ovde/ ids)
 
-TIP, OBJECT, GOAL = 10, 11, 12  # Pusher-v5's body ids: tips_arm, object, goal
+
+def reward(task, d: mujoco.MjData, torque: np.ndarray) -> float:
+    """Pusher-v5's reward (``task``'s ``_get_rew``, with its weights) of the state ``d`` reached
+    with ``torque``; ``_get_rew`` itself reads the task's own data, not a scratch copy."""
+    m = task.model
+    tip, obj, goal = (d.xpos[m.body(n).id] for n in ("tips_arm", "object", "goal"))
+    return float(-task._reward_dist_weight * np.linalg.norm(obj - goal)
+                 - task._reward_near_weight * np.linalg.norm(obj - tip)
+                 - task._reward_control_weight * np.sum(torque ** 2))
 
 
-def reward(d: mujoco.MjData, torque: np.ndarray) -> float:
-    """Pusher-v5's reward of a state reached with ``torque``."""
-    return float(-np.linalg.norm(d.xpos[OBJECT] - d.xpos[GOAL])
-                 - 0.5 * np.linalg.norm(d.xpos[OBJECT] - d.xpos[TIP])
-                 - 0.1 * np.sum(torque ** 2))
-
-
-def plan(m: mujoco.MjModel, d0: mujoco.MjData, mean: np.ndarray, k: int, sigma: float,
-         lam: float, frame_skip: int, scratch: mujoco.MjData,
-         rng: np.random.Generator) -> np.ndarray:
+def plan(task, d0: mujoco.MjData, mean: np.ndarray, k: int, sigma: float, lam: float,
+         scratch: mujoco.MjData, rng: np.random.Generator) -> np.ndarray:
     """One MPPI update of the (H, 7) torque plan ``mean`` from the state ``d0``."""
+    m = task.model
     samples = np.clip(mean[None] + sigma * rng.standard_normal((k, *mean.shape)), -2.0, 2.0)
     scores = np.zeros(k)
     for i in range(k):
         mujoco.mj_copyData(scratch, m, d0)
         for h in range(mean.shape[0]):
             scratch.ctrl[:] = samples[i, h]
-            for _ in range(frame_skip):
-                mujoco.mj_step(m, scratch)
-            scores[i] += reward(scratch, samples[i, h])
+            mujoco.mj_step(m, scratch, nstep=task.frame_skip)
+            scores[i] += reward(task, scratch, samples[i, h])
     w = np.exp((scores - scores.max()) / lam)
     return np.asarray(np.tensordot(w / w.sum(), samples, axes=1))
 
@@ -62,17 +62,18 @@ def episode(seed: int, noisy: bool, k: int, horizon: int, sigma: float,
     """(return as charged, return with the control cost on the commanded action)."""
     env = gym.make("ovde/NoisyPusher-v0", noise_prob=0.5 if noisy else 0.0)
     env.reset(seed=seed)
-    base = env.unwrapped.noise.env.unwrapped
-    m, d = base.model, base.data
-    scratch, rng = mujoco.MjData(m), np.random.default_rng(seed)
+    task = env.unwrapped.noise.env.unwrapped
+    d = task.data
+    scratch, rng = mujoco.MjData(task.model), np.random.default_rng(seed)
     mean = np.zeros((horizon, 7))
     charged = commanded = 0.0
     for _ in range(100):
-        mean = plan(m, d, mean, k, sigma, lam, base.frame_skip, scratch, rng)
+        mean = plan(task, d, mean, k, sigma, lam, scratch, rng)
         torque = mean[0].copy()
         _, r, terminated, truncated, info = env.step((torque / 2.0).astype(np.float32))
         charged += float(r)
-        commanded += float(r) - float(info["reward_ctrl"]) - 0.1 * float(np.sum(torque ** 2))
+        commanded += (float(r) - float(info["reward_ctrl"])
+                      - task._reward_control_weight * float(np.sum(torque ** 2)))
         mean = np.vstack([mean[1:], mean[-1:]])
         if terminated or truncated:
             break
