@@ -13,7 +13,7 @@ description: >-
   noise-aware part of the principle (by_region.py tells which).
 preset: paper-noisy-mujoco
 algos: [dsac, doac, ovde_g, ovde_q]
-envs: [ovde/NoisyHalfCheetah-v0]
+envs: [ovde/NoisyHalfCheetah-v1]
 seeds: 0-4
 set:
   update_path: compiled

@@ -19,7 +19,7 @@ description: >-
   N-Ant; if they do and H0 holds, it had one and did not turn it into return at this budget.
 preset: paper-noisy-mujoco
 algos: [dsac, doac, ovde_g, ovde_q]
-envs: [ovde/NoisyHopper-v0]
+envs: [ovde/NoisyHopper-v1]
 seeds: 0-4
 set:
   update_path: compiled

@@ -106,9 +106,9 @@ def test_import_and_registration_without_mujoco() -> None:
     code = (
         "import sys; sys.modules['mujoco'] = None\n"
         "import gymnasium as gym, ovde\n"
-        "assert 'ovde/NoisyAnt-v0' in gym.registry\n"
+        "assert 'ovde/NoisyAnt-v1' in gym.registry\n"
         "try:\n"
-        "    gym.make('ovde/NoisyHopper-v0')\n"
+        "    gym.make('ovde/NoisyHopper-v1')\n"
         "except gym.error.DependencyNotInstalled as e:\n"
         "    assert 'pip install \"ovde[mujoco]\"' in str(e), e\n"
         "else:\n"
@@ -161,7 +161,7 @@ def test_mujoco_horizon(env_id: str) -> None:
 @needs_mujoco
 def test_mujoco_same_seed_same_trajectory() -> None:
     def run(seed: int) -> list[np.ndarray]:
-        env = gym.make("ovde/NoisyHalfCheetah-v0")
+        env = gym.make("ovde/NoisyHalfCheetah-v1")
         env.action_space.seed(seed)
         obs, _ = env.reset(seed=seed)
         out = [obs]
@@ -177,7 +177,7 @@ def test_mujoco_same_seed_same_trajectory() -> None:
 @needs_mujoco
 def test_mujoco_zero_noise_is_the_v5_task() -> None:
     _assert_lockstep(gym.make("Hopper-v5", max_episode_steps=100),
-                     gym.make("ovde/NoisyHopper-v0", noise_prob=0.0), seed=5, steps=30, high=1.0)
+                     gym.make("ovde/NoisyHopper-v1", noise_prob=0.0), seed=5, steps=30, high=1.0)
 
 
 @needs_mujoco
@@ -185,7 +185,7 @@ def test_mujoco_noise_variance_per_region() -> None:
     # InvertedDoublePendulum, region by cart position; variance as in the wrapper test
     # (half range 1), tolerance 10% for n > 3,000 per region (standard error < 4%).
     p, var = 0.5, (0.5, 0.1)
-    env = gym.make("ovde/NoisyInvertedDoublePendulum-v0", noise_prob=p, noise_var=var)
+    env = gym.make("ovde/NoisyInvertedDoublePendulum-v1", noise_prob=p, noise_var=var)
     env.reset(seed=0)
     env.action_space.seed(0)
     noise: dict[int, list[float]] = {0: [], 1: []}
@@ -202,27 +202,30 @@ def test_mujoco_noise_variance_per_region() -> None:
 
 @needs_mujoco
 def test_mujoco_pusher_action_is_normalised() -> None:
-    env = gym.make("ovde/NoisyPusher-v0")
+    env = gym.make("ovde/NoisyPusher-v1")
     assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
     env.close()
 
 
 @needs_mujoco
-def test_mujoco_pusher_reward_charges_the_noise_as_control_cost() -> None:
-    # Our reading (docs/envs.md, "an open question about this reading"): the v5 task computes
-    # its control cost, 0.1 * |torque|^2, from the perturbed action, so under the zero action
-    # the reward's control term is exactly the noise's: 0.1 * sum((2 * clip(noise, -1, 1))^2)
-    # (the [-1, 1] action is scaled by 2 to Pusher's torques). Pusher's task lies in region 0:
-    # fingertip, object and goal all have y < 0 at reset.
-    env = gym.make("ovde/NoisyPusher-v0", noise_prob=1.0)
+def test_mujoco_pusher_charged_reading_charges_the_noise_as_control_cost() -> None:
+    # The other reading (charge_noise=True; docs/envs.md, "Who pays for the noise"): the v5 task
+    # computes its control cost, 0.1 * |torque|^2, from the perturbed action, so under the zero
+    # action the reward's control term is exactly the noise's: 0.1 * sum((2 * clip(noise, -1,
+    # 1))^2) (the [-1, 1] action is scaled by 2 to Pusher's torques). Pusher's task lies in
+    # region 0: fingertip, object and goal all have y < 0 at reset.
+    env = gym.make("ovde/NoisyPusher-v0", noise_prob=1.0)  # v0: charge_noise=True
     obs, _ = env.reset(seed=0)
     assert obs[15] < 0 and obs[18] < 0 and obs[21] < 0
     zero = np.zeros(7, np.float32)
     for _ in range(20):
-        _, _, _, _, info = env.step(zero)
+        _, reward, _, _, info = env.step(zero)
         applied = np.clip(info["action_noise"], -1.0, 1.0).astype(np.float32)
-        assert info["reward_ctrl"] == pytest.approx(-0.1 * float(np.sum((2.0 * applied) ** 2)),
-                                                    rel=1e-5)
+        charge = 0.1 * float(np.sum((2.0 * applied) ** 2))
+        assert info["reward_ctrl"] == pytest.approx(-charge, rel=1e-5)
+        assert info["noise_ctrl_cost"] == pytest.approx(charge, rel=1e-5)
+        assert reward == pytest.approx(info["reward_dist"] + info["reward_near"] - charge,
+                                       rel=1e-5)
     env.close()
     mod = study_script("noise_ctrl_cost")
     # The expected charge: 0.5 * 0.1 * 7 * 4 * E[min(n^2, 1)], n ~ N(0, var): in region 0 (var
@@ -232,6 +235,66 @@ def test_mujoco_pusher_reward_charges_the_noise_as_control_cost() -> None:
                                                                                   rel=0.05)
     assert 0.5 * mod.ctrl_charge("ovde/NoisyPusher-v0", 1, 4000) == pytest.approx(-0.1396,
                                                                                   rel=0.05)
+
+
+# Each v5 task's control cost weight on its own action units, and the factor from our [-1, 1]
+# action to them (Gymnasium's v5 defaults; Pusher's torques are [-2, 2]).
+_CTRL_WEIGHT = {"ovde/NoisyAnt-v1": (0.5, 1.0), "ovde/NoisyHalfCheetah-v1": (0.1, 1.0),
+                "ovde/NoisyHopper-v1": (1e-3, 1.0), "ovde/NoisyPusher-v1": (0.1, 2.0),
+                "ovde/NoisyInvertedDoublePendulum-v1": (0.0, 1.0)}
+
+
+@needs_mujoco
+@pytest.mark.parametrize("env_id", list(NOISY_MUJOCO_IDS))
+def test_mujoco_default_charges_control_cost_on_the_commanded_action(env_id: str) -> None:
+    # The default reading: the noise acts on the transition only. Same seed, same actions: the
+    # two readings see the same states, and the default's reward is the charged one plus the
+    # noise's part of the control cost, w * (|k * applied|^2 - |k * commanded|^2), by hand.
+    assert set(_CTRL_WEIGHT) == set(NOISY_MUJOCO_IDS)
+    w, k = _CTRL_WEIGHT[env_id]
+    ours = gym.make(env_id, noise_prob=1.0)
+    charged = gym.make(env_id.replace("-v1", "-v0"), noise_prob=1.0)  # v0: charge_noise=True
+    assert not ours.unwrapped.charge_noise and charged.unwrapped.charge_noise
+    o1, _ = ours.reset(seed=3)
+    o2, _ = charged.reset(seed=3)
+    rng = np.random.default_rng(0)
+    n = ours.action_space.shape[0]
+    gaps = []
+    for _ in range(30):
+        a = rng.uniform(-1.0, 1.0, n).astype(np.float32)
+        o1, r1, t1, _, i1 = ours.step(a)
+        o2, r2, t2, _, i2 = charged.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        applied = np.clip(a + i1["action_noise"], -1.0, 1.0).astype(np.float32)
+        np.testing.assert_array_equal(i1["applied_action"], applied)
+        extra = w * (float(np.sum((k * applied.astype(np.float64)) ** 2))
+                     - float(np.sum((k * a.astype(np.float64)) ** 2)))
+        assert i1["noise_ctrl_cost"] == pytest.approx(extra, rel=1e-4, abs=1e-9)
+        assert r1 == pytest.approx(float(r2) + extra, rel=1e-6, abs=1e-6)
+        gaps.append(abs(float(r1) - float(r2)))
+        if t1 or t2:
+            break
+    if w > 0:
+        assert max(gaps) > 1e-3  # the readings differ where the task has a control cost
+    else:
+        assert max(gaps) == 0.0
+    # On calm steps the readings agree exactly.
+    calm = gym.make(env_id, noise_prob=0.0)
+    calm_charged = gym.make(env_id, noise_prob=0.0, charge_noise=True)
+    calm.reset(seed=1)
+    calm_charged.reset(seed=1)
+    a = np.full(n, 0.5, np.float32)
+    _, r1, _, _, i1 = calm.step(a)
+    _, r2, _, _, _ = calm_charged.step(a)
+    assert r1 == r2 and i1["noise_ctrl_cost"] == 0.0
+    for env in (ours, charged, calm, calm_charged):
+        env.close()
+
+
+@needs_mujoco
+def test_mujoco_charge_noise_must_be_a_bool() -> None:
+    with pytest.raises(TypeError, match="charge_noise must be True or False"):
+        gym.make("ovde/NoisyPusher-v1", charge_noise="yes")
 
 
 def _pendulum_lqr_returns(noise_var, episodes: int = 8) -> list[float]:
@@ -251,7 +314,7 @@ def test_pendulum_default_noise_lets_a_model_based_controller_reach_table_3() ->
     with the other tasks' variances (0.5, 0.1) it falls early in most episodes, which is why
     the pendulum's default is one tenth of them (docs/envs.md)."""
     pytest.importorskip("scipy")
-    assert gym.make("ovde/NoisyInvertedDoublePendulum-v0").unwrapped.noise.noise_var == (0.05,
+    assert gym.make("ovde/NoisyInvertedDoublePendulum-v1").unwrapped.noise.noise_var == (0.05,
                                                                                          0.01)
     assert min(_pendulum_lqr_returns(noise_var=(0.0, 0.0))) > 930
     assert min(_pendulum_lqr_returns(noise_var=None)) > 925
@@ -268,7 +331,7 @@ def test_return_spread_restores_branches_and_caps_snapshots_per_episode(tmp_path
     from ovde import Config, train
 
     run = tmp_path / "study" / "runs" / "dsac_hopper"
-    train(Config(algo="dsac", env_id="ovde/NoisyHopper-v0", env_kwargs={"horizon": 30},
+    train(Config(algo="dsac", env_id="ovde/NoisyHopper-v1", env_kwargs={"horizon": 30},
                  total_steps=200, steps_per_epoch=100, learning_starts=100, batch_size=16,
                  hidden_sizes=(16, 16), n_quantiles=4, eval_episodes=1, torch_threads=1), run)
     mod = study_script("return_spread")

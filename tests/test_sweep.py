@@ -142,14 +142,14 @@ def test_suites_match_the_papers_studies():
     epochs = {p.env: (p.config.total_steps - p.config.learning_starts) // p.config.steps_per_epoch
               for p in t3}
     # Table 3's training epochs of 100 steps (horizon 100) after the 10,000-step warm-up.
-    assert epochs == {"NoisyAnt-v0": 2500, "NoisyHalfCheetah-v0": 1250, "NoisyHopper-v0": 1250,
-                      "NoisyPusher-v0": 1250, "NoisyInvertedDoublePendulum-v0": 300}
+    assert epochs == {"NoisyAnt-v1": 2500, "NoisyHalfCheetah-v1": 1250, "NoisyHopper-v1": 1250,
+                      "NoisyPusher-v1": 1250, "NoisyInvertedDoublePendulum-v1": 300}
     assert {p.config.learning_starts for p in t3} == {10_000}
     assert {p.config.env_kwargs["horizon"] for p in t3} == {100}
     f4 = lib.expand(lib.spec_from_dict(lib.load_suite("fig4c")))
     assert sorted({p.config.ovd.explore_step for p in f4}) == [
         0.0005, 0.01, 0.025, 0.05, 0.075, 0.1, 0.25, 0.4, 0.8]    # Fig. 4's caption
-    assert len(f4) == 9 * 5 and {p.config.env_id for p in f4} == {"ovde/NoisyAnt-v0"}
+    assert len(f4) == 9 * 5 and {p.config.env_id for p in f4} == {"ovde/NoisyAnt-v1"}
     f6 = lib.expand(lib.spec_from_dict(lib.load_suite("fig6")))
     assert [p.algo for p in f6] == ["sac", "dsac", "doac", "ovde_g", "ovde_q"]
     assert {p.seed for p in f6} == {0}          # "1 trial of each algorithm" (App. E.1)

@@ -24,7 +24,7 @@ _EPILOG = """\
 examples:
   ovde train --preset quickstart --run-dir runs/quickstart
   ovde train --algo ovde_q --env ovde/GridChaos-v0 --preset paper-gridchaos --seed 1
-  ovde train --algo dsac --env ovde/NoisyHopper-v0 --preset paper-noisy-mujoco --set ovd.beta=2.4
+  ovde train --algo dsac --env ovde/NoisyHopper-v1 --preset paper-noisy-mujoco --set ovd.beta=2.4
   ovde train --resume runs/quickstart        # continue a stopped run exactly
   ovde train --config runs/quickstart/config.yaml --run-dir runs/again   # rerun a run's config
 
@@ -56,7 +56,7 @@ def add_parser(sub: Any) -> None:
                         "else ovde_g)")
     p.add_argument("--env", default=None, metavar="ID",
                    help="Gymnasium env id with a Box action space, e.g. ovde/GridChaos-v0, "
-                        "ovde/NoisyHopper-v0, Hopper-v5 (default: the preset's, else "
+                        "ovde/NoisyHopper-v1, Hopper-v5 (default: the preset's, else "
                         "ovde/GridChaos-v0)")
     p.add_argument("--preset", default=None, metavar="NAME",
                    help="named settings applied over the defaults (listed below; default: "

@@ -1,9 +1,14 @@
 """Benchmark tasks of the paper, registered with Gymnasium under the ``ovde/`` namespace.
 
 - ``ovde/GridChaos-v0``: the maze of Section 5.2 (:class:`ovde.envs.grid_chaos.GridChaos`).
-- ``ovde/Noisy{Ant,HalfCheetah,Hopper,Pusher,InvertedDoublePendulum}-v0``: the Gymnasium v5
+- ``ovde/Noisy{Ant,HalfCheetah,Hopper,Pusher,InvertedDoublePendulum}-v1``: the Gymnasium v5
   MuJoCo tasks with heteroscedastic action noise, Section 5.3
-  (:mod:`ovde.envs.noisy_mujoco`, built on :class:`ovde.envs.noisy.HeteroscedasticActionNoise`).
+  (:mod:`ovde.envs.noisy_mujoco`, built on :class:`ovde.envs.noisy.HeteroscedasticActionNoise`);
+  the noise acts on the transition, the control cost is charged on the commanded action.
+- ``ovde/Noisy...-v0``: the same tasks with the noise also charged in the control cost
+  (``charge_noise=True``), the first reading, kept so that runs made with it stay
+  reproducible (docs/envs.md, "Who pays for the noise"). InvertedDoublePendulum has no control
+  cost, so its v0 and v1 are the same task.
 
 Registration only records entry-point strings: it imports neither the env modules nor
 ``mujoco``, so ``import ovde`` works without the ``mujoco`` extra.
@@ -15,16 +20,21 @@ import gymnasium as gym
 
 GRID_CHAOS_ID = "ovde/GridChaos-v0"
 
-NOISY_MUJOCO_IDS: dict[str, str] = {
-    "ovde/NoisyAnt-v0": "ovde.envs.noisy_mujoco:NoisyAntEnv",
-    "ovde/NoisyHalfCheetah-v0": "ovde.envs.noisy_mujoco:NoisyHalfCheetahEnv",
-    "ovde/NoisyHopper-v0": "ovde.envs.noisy_mujoco:NoisyHopperEnv",
-    "ovde/NoisyPusher-v0": "ovde.envs.noisy_mujoco:NoisyPusherEnv",
-    "ovde/NoisyInvertedDoublePendulum-v0": "ovde.envs.noisy_mujoco:NoisyInvertedDoublePendulumEnv",
+_NOISY_ENTRY = {
+    "NoisyAnt": "ovde.envs.noisy_mujoco:NoisyAntEnv",
+    "NoisyHalfCheetah": "ovde.envs.noisy_mujoco:NoisyHalfCheetahEnv",
+    "NoisyHopper": "ovde.envs.noisy_mujoco:NoisyHopperEnv",
+    "NoisyPusher": "ovde.envs.noisy_mujoco:NoisyPusherEnv",
+    "NoisyInvertedDoublePendulum": "ovde.envs.noisy_mujoco:NoisyInvertedDoublePendulumEnv",
 }
+
+NOISY_MUJOCO_IDS: dict[str, str] = {f"ovde/{k}-v1": v for k, v in _NOISY_ENTRY.items()}
 """Env id -> entry point. Each env's horizon is its ``horizon`` argument (default 100)."""
 
-ENV_IDS: tuple[str, ...] = (GRID_CHAOS_ID, *NOISY_MUJOCO_IDS)
+NOISY_MUJOCO_V0_IDS: dict[str, str] = {f"ovde/{k}-v0": v for k, v in _NOISY_ENTRY.items()}
+"""The first reading's ids (``charge_noise=True``): the N-Ant and noisy-pendulum studies."""
+
+ENV_IDS: tuple[str, ...] = (GRID_CHAOS_ID, *NOISY_MUJOCO_IDS, *NOISY_MUJOCO_V0_IDS)
 """Every id :func:`register_envs` registers."""
 
 
@@ -40,6 +50,9 @@ def register_envs() -> None:
     for env_id, entry_point in NOISY_MUJOCO_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=entry_point)
+    for env_id, entry_point in NOISY_MUJOCO_V0_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry_point, kwargs={"charge_noise": True})
 
 
-__all__ = ["ENV_IDS", "GRID_CHAOS_ID", "NOISY_MUJOCO_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "GRID_CHAOS_ID", "NOISY_MUJOCO_IDS", "NOISY_MUJOCO_V0_IDS", "register_envs"]

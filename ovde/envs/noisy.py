@@ -18,7 +18,12 @@ fixes a family and docs/envs.md gives the values and the reasons:
 The wrapper owns its random generator, seeded from ``reset(seed=...)`` through a seed sequence
 distinct from the env's, so the noise stream is reproducible but not a copy of the env's own
 stream. ``info`` carries ``action_noise`` (the sampled perturbation before clipping, zeros on a
-calm step), ``noise_applied`` and ``noise_region``.
+calm step), ``applied_action`` (what the wrapped env was given), ``noise_applied`` and
+``noise_region``.
+
+The wrapped env computes its reward from the action it is given, so a control cost in it is
+charged on the perturbed action; :class:`ovde.envs.noisy_mujoco.NoisyMujocoEnv` charges it on
+the commanded one by default (``charge_noise``; docs/envs.md gives the reading and its reason).
 """
 
 from __future__ import annotations
@@ -128,6 +133,7 @@ class HeteroscedasticActionNoise(gym.Wrapper[Any, np.ndarray, Any, np.ndarray]):
         obs, reward, terminated, truncated, info = self.env.step(applied)
         self._region = self.region_of(obs)
         info["action_noise"] = noise
+        info["applied_action"] = applied
         info["noise_applied"] = gust
         info["noise_region"] = region
         return obs, reward, terminated, truncated, info

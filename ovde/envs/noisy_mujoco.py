@@ -23,6 +23,15 @@ Appendix E.6. Our choices, kept fixed (docs/envs.md gives the reasons):
   InvertedDoublePendulum-v5    0           cart position (left half = noisy)
   ===========================  ==========  ===========================================
 
+- the noise acts on the transition only: the reward charges the task's control cost on the
+  action the agent commanded, not on the perturbed action the physics received
+  (``charge_noise=False``). Section 5.3 injects the noise "in each state transition" and
+  Appendix D.1 adds it "to the action resulting in Gaussian transition probability"; neither
+  puts it in the reward. ``charge_noise=True`` is the other reading (the base task's reward of
+  the perturbed action, what a wrapper that perturbs the action before ``env.step`` gives),
+  under which Table 3's N-Pusher row is out of reach (docs/envs.md); the studies of N-Ant and
+  its noise-off control ran under it, before the option existed.
+
 The registered class is a ``gym.Env`` that holds the wrapped base env (rather than being the
 wrapper), so ``env.unwrapped`` is the noisy task itself: ``check_env`` then checks our noise and
 seeding, and its ``np_random`` is the noise generator. Two interface details differ from the
@@ -66,6 +75,11 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
         noise_prob, noise_var, region_index, region_threshold: see
             :class:`ovde.envs.noisy.HeteroscedasticActionNoise`; ``noise_var`` None is the
             task's ``NOISE_VAR``.
+        charge_noise: False (default): the reward charges the task's control cost on the
+            commanded action, so the noise reaches the return only through the transition;
+            True: on the perturbed action, as the base task computes it. ``info``'s
+            ``noise_ctrl_cost`` is the control cost the noise adds (0 on calm steps), charged
+            or not.
         render_mode: passed to the base task.
         **base_kwargs: passed to ``gymnasium.make`` for the base task.
     """
@@ -84,10 +98,13 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
         noise_var: Sequence[float] | None = None,
         region_index: int | None = None,
         region_threshold: float = 0.0,
+        charge_noise: bool = False,
         render_mode: str | None = None,
         **base_kwargs: Any,
     ) -> None:
         require_mujoco()
+        if not isinstance(charge_noise, bool):
+            raise TypeError(f"charge_noise must be True or False, got {charge_noise!r}")
         base_id = base_id or self.BASE_ID
         if not base_id:
             raise ValueError("base_id is required")
@@ -98,11 +115,14 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
             render_mode=render_mode, **base_kwargs)
         act = base.action_space
         assert isinstance(act, spaces.Box)
+        self._to_base: Any = None  # our action -> the base task's units (None: the same)
         if np.any(act.low != -1.0) or np.any(act.high != 1.0):
             # Pusher's torques are [-2, 2]: expose [-1, 1] and scale back (affine, exact up to
             # rounding); the noise is in half-range units, so it is the same either way.
             base = RescaleAction(base, np.full(act.shape, -1.0, act.dtype),
                                  np.full(act.shape, 1.0, act.dtype))
+            self._to_base = base.action
+        self.charge_noise = charge_noise
         self._env = HeteroscedasticActionNoise(
             base, noise_prob=noise_prob,
             noise_var=self.NOISE_VAR if noise_var is None else noise_var,
@@ -141,7 +161,20 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(
         self, action: np.ndarray
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
-        return self._env.step(action)
+        obs, reward, terminated, truncated, info = self._env.step(action)
+        extra = 0.0
+        if info["noise_applied"]:
+            task = self._env.env.unwrapped
+            extra = (control_cost(task, self._base_units(info["applied_action"]))
+                     - control_cost(task, self._base_units(action)))
+        info["noise_ctrl_cost"] = extra
+        if not self.charge_noise:
+            reward = float(reward) + extra
+        return obs, reward, terminated, truncated, info
+
+    def _base_units(self, action: np.ndarray) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        return a if self._to_base is None else np.asarray(self._to_base(a), dtype=np.float64)
 
     def get_state(self) -> dict[str, Any]:
         """The episode's state, JSON-able, for checkpoints: the MuJoCo data that determines the
@@ -182,6 +215,19 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def close(self) -> None:
         self._env.close()
+
+
+def control_cost(task: Any, action: np.ndarray) -> float:
+    """The control cost a Gymnasium v5 MuJoCo ``task`` charges for ``action`` (its own units).
+
+    Ant, HalfCheetah, Hopper (and Walker2d, Swimmer, Humanoid) have ``control_cost``; Pusher and
+    Reacher weigh the squared action by ``_reward_control_weight``; InvertedDoublePendulum has
+    none (0).
+    """
+    if hasattr(task, "control_cost"):
+        return float(task.control_cost(action))
+    weight = getattr(task, "_reward_control_weight", None)
+    return 0.0 if weight is None else float(weight) * float(np.sum(np.square(action)))
 
 
 def _wrapper_chain(env: gym.Env[Any, Any]) -> list[gym.Env[Any, Any]]:

@@ -4,7 +4,7 @@ description: >-
   (paper-noisy-mujoco preset).
 preset: paper-noisy-mujoco
 algos: [ovde_g]
-envs: [ovde/NoisyAnt-v0]
+envs: [ovde/NoisyAnt-v1]
 seeds: [0, 1, 2, 3, 4]
 grid:
   ovd.explore_step: [0.0005, 0.01, 0.025, 0.05, 0.075, 0.1, 0.25, 0.4, 0.8]

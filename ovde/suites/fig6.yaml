@@ -4,7 +4,7 @@ description: >-
   of 100 steps after the 10,000-step warm-up; paper-noisy-mujoco preset). Run it on an otherwise idle machine.
 preset: paper-noisy-mujoco
 algos: [sac, dsac, doac, ovde_g, ovde_q]
-envs: [ovde/NoisyAnt-v0]
+envs: [ovde/NoisyAnt-v1]
 seeds: [0]
 set:
   total_steps: 260000

@@ -6,9 +6,9 @@ description: >-
 preset: paper-noisy-mujoco
 algos: [sac, dsac, doac, ovde_g, ovde_q]
 envs:
-  - {env_id: ovde/NoisyAnt-v0, set: {total_steps: 260000}}
-  - {env_id: ovde/NoisyHalfCheetah-v0, set: {total_steps: 135000}}
-  - {env_id: ovde/NoisyHopper-v0, set: {total_steps: 135000}}
-  - {env_id: ovde/NoisyPusher-v0, set: {total_steps: 135000}}
-  - {env_id: ovde/NoisyInvertedDoublePendulum-v0, set: {total_steps: 40000}}
+  - {env_id: ovde/NoisyAnt-v1, set: {total_steps: 260000}}
+  - {env_id: ovde/NoisyHalfCheetah-v1, set: {total_steps: 135000}}
+  - {env_id: ovde/NoisyHopper-v1, set: {total_steps: 135000}}
+  - {env_id: ovde/NoisyPusher-v1, set: {total_steps: 135000}}
+  - {env_id: ovde/NoisyInvertedDoublePendulum-v1, set: {total_steps: 40000}}
 seeds: [0, 1, 2, 3, 4]
