@@ -12,9 +12,18 @@ This measures that charge through the real envs in two ways.
   so this is the least control cost any policy pays in that region, where without the noise
   the zero action pays 0. It also prints where Pusher's task lies in its region coordinate
   (fingertip y) at reset.
+- Pusher's ceiling under v0: a policy whose fingertip spends ``n`` steps in region 0 has an
+  expected return per episode of at most ``-(100 * floor + n * extra)``. ``floor`` is the
+  least cost of a step in region 1: its control charge (in closed form), plus the object's
+  least distance to the goal (their fixed height offset: both slide on the table); the
+  fingertip-to-object term can be 0. ``extra`` is what a step in region 0 adds (its charge
+  less region 1's). The fingertip starts at y = -0.6, in region 0, so ``n`` is at least the
+  fastest exit from it; ``pusher_exit_steps`` finds one by search. The bound is proved given
+  ``n``; the fastest exit is measured (a search finds an upper bound on it, not a lower one).
 - At a trained policy (``--run RUN``): its deterministic policy's evaluation episodes (seeds
-  1000, 1001, ...), the control cost the task charged against the cost of the same actions
-  without the noise; their difference is what the noise added to this policy's cost.
+  1000, 1001, ...), the control cost of the perturbed actions (what v0 charges) against the
+  cost of the same actions without the noise; their difference is what the noise added to
+  this policy's cost.
 
     python studies/noise_ctrl_cost.py [--steps 20000] [--out studies/noise_ctrl_cost.md]
     python studies/noise_ctrl_cost.py --run studies/noisy_ant/runs/RUN [--episodes 10]
@@ -53,6 +62,98 @@ def ctrl_charge(env_id: str, region: int, steps: int, seed: int = 0) -> float:
     return total / n
 
 
+def clipped_charge(var: float, prob: float, weight: float, scale: float, dims: int) -> float:
+    """The expected control charge a step of the zero action pays, in closed form: with
+    probability ``prob`` a gust ``n ~ N(0, var)`` per dimension (half-range units), clipped to
+    [-1, 1], scaled by ``scale`` to the task's units and charged ``weight * |.|^2``.
+    E[min(n^2, 1)] = var * (2 Phi(a) - 1 - 2 a phi(a)) + 2 (1 - Phi(a)), a = 1 / sqrt(var)."""
+    from scipy.stats import norm
+
+    a = 1.0 / np.sqrt(var)
+    e = var * (2.0 * norm.cdf(a) - 1.0 - 2.0 * a * norm.pdf(a)) + 2.0 * norm.sf(a)
+    return float(prob * weight * scale ** 2 * dims * e)
+
+
+def pusher_exit_steps(seed: int = 0, pop: int = 64, elite: int = 8, iters: int = 20,
+                      rng_seed: int = 0) -> tuple[int, float]:
+    """The fewest steps from reset after which Pusher's fingertip has y >= 0 (region 1) that a
+    search over open-loop torque sequences finds, and the fingertip's y then. First the best
+    of the 3^7 constant torques (each joint -2, 0 or 2); then, for k one step fewer each time,
+    a cross-entropy search (``pop`` sequences of k torques in [-2, 2] a round, ``elite`` kept,
+    ``iters`` rounds, starting from the last sequence that made it) maximises the fingertip's
+    y; the first k it cannot bring to y >= 0 ends the search. A search, so the answer bounds
+    the fastest exit from above, not from below."""
+    import itertools
+
+    import mujoco
+
+    env = gym.make("Pusher-v5")
+    env.reset(seed=seed)
+    u = env.unwrapped
+    m, d = u.model, u.data
+    tip = m.body("tips_arm").id
+    q0, v0 = d.qpos.copy(), d.qvel.copy()
+    rng = np.random.default_rng(rng_seed)
+
+    def reach(seq: np.ndarray) -> tuple[float, int]:
+        """The fingertip's highest y over the sequence and the step it first has y >= 0."""
+        d.qpos[:], d.qvel[:] = q0, v0
+        mujoco.mj_forward(m, d)
+        y = -np.inf
+        for i, torque in enumerate(seq, start=1):
+            d.ctrl[:] = torque
+            mujoco.mj_step(m, d, nstep=u.frame_skip)
+            y = max(y, float(d.xpos[tip][1]))
+            if y >= 0.0:
+                return y, i
+        return y, len(seq) + 1
+
+    horizon = 60
+    best_k, best_y, best_seq = horizon + 1, np.nan, np.zeros((horizon, m.nu))
+    for torque in itertools.product((-2.0, 0.0, 2.0), repeat=m.nu):
+        seq = np.tile(torque, (min(best_k, horizon), 1))
+        y, k = reach(seq)
+        if k < best_k:
+            best_k, best_y, best_seq = k, y, seq
+    for k in range(best_k - 1, 0, -1):
+        mean, std = best_seq[:k].copy(), np.full((k, m.nu), 1.0)
+        found = None
+        for _ in range(iters):
+            seqs = np.clip(mean + std * rng.standard_normal((pop, k, m.nu)), -2.0, 2.0)
+            seqs[0] = mean
+            ys = np.array([reach(q)[0] for q in seqs])
+            if ys.max() >= 0.0:
+                found = (float(ys.max()), seqs[int(ys.argmax())])
+                break
+            top = seqs[np.argsort(ys)[-elite:]]
+            mean, std = top.mean(0), top.std(0) + 0.05
+        if found is None:
+            break
+        best_k, (best_y, best_seq) = k, found
+    env.close()
+    return best_k, best_y
+
+
+def pusher_v0_ceiling(seed: int = 0) -> dict[str, float]:
+    """The bound on any policy's expected v0 Pusher return per 100-step episode (module
+    docstring), with the fastest exit :func:`pusher_exit_steps` finds from reset ``seed``."""
+    env = gym.make("ovde/NoisyPusher-v0", disable_env_checker=True)
+    env.reset(seed=seed)
+    noise = env.unwrapped.noise
+    u = noise.env.unwrapped
+    m, d = u.model, u.data
+    charge0, charge1 = (clipped_charge(v, noise.noise_prob, u._reward_control_weight, 2.0, m.nu)
+                        for v in noise.noise_var)
+    dz = abs(float(d.xpos[m.body("object").id][2] - d.xpos[m.body("goal").id][2]))
+    floor = charge1 + u._reward_dist_weight * dz
+    extra = charge0 - charge1
+    n_exit, y_exit = pusher_exit_steps(seed)
+    env.close()
+    return {"charge0": charge0, "charge1": charge1, "height_offset": dz, "floor": floor,
+            "extra": extra, "n_exit": float(n_exit), "y_exit": y_exit,
+            "ceiling": -(100.0 * floor + n_exit * extra)}
+
+
 def _ctrl_cost_of(base: gym.Env, action: np.ndarray) -> float:
     """The base v5 task's own control cost of ``action`` (in the noisy task's [-1, 1] units;
     ``base`` is what the noise wraps: Pusher's ``RescaleAction`` to its [-2, 2] torques)."""
@@ -80,8 +181,9 @@ def at_policy(run: Path, episodes: int) -> str:
             action, _ = agent.predict(obs, deterministic=True)
             obs, r, terminated, truncated, info = env.step(action)
             ret += float(r)
-            charged -= float(info["reward_ctrl"])
-            clean += _ctrl_cost_of(base, action)
+            cost = _ctrl_cost_of(base, action)  # the commanded action's
+            clean += cost
+            charged += cost + float(info["noise_ctrl_cost"])  # the perturbed action's
             region0 += int(info["noise_region"] == 0)
             steps += 1
             done = terminated or truncated
@@ -101,7 +203,8 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     if a.run:
         print("| run | episodes | mean return | share of steps in region 0 | control cost per "
-              "episode, charged | the same actions without the noise | the noise's part |")
+              "episode, perturbed actions (v0 charges it) | the same actions without the noise "
+              "| the noise's part |")
         print("|---|---:|---:|---:|---:|---:|---:|")
         for run in a.run:
             print(at_policy(run, a.episodes), flush=True)
@@ -126,6 +229,20 @@ def main(argv: list[str] | None = None) -> None:
               "object's and goal's y at 200 resets: fingertip "
               f"{tip_lo:.3f} to {tip_hi:.3f}, object {obj_lo:.3f} to {obj_hi:.3f}, "
               f"goal {goal_lo:.3f} to {goal_hi:.3f}."]
+    b = pusher_v0_ceiling()
+    need = [(r - 100.0 * b["floor"]) / b["extra"] for r in (25.31, 23.41)]
+    lines += ["", "Pusher's ceiling under v0 (the docstring's bound; charges in closed form, "
+              f"{b['charge0']:.4f} and {b['charge1']:.4f} a step, beside the measured ones "
+              f"above): a step in region 1 costs at least {b['floor']:.4f} (its charge + the "
+              f"object-goal height offset {b['height_offset']:.3f}); a step in region 0 adds "
+              f"{b['extra']:.4f}. The fastest exit from region 0 found (reset seed 0; the best "
+              f"constant torque, then a cross-entropy search) takes {b['n_exit']:.0f} steps "
+              f"(fingertip y {b['y_exit']:.4f}). With that many steps in region 0 no policy's "
+              f"expected return per episode exceeds {b['ceiling']:.2f}. Table 3's N-Pusher "
+              f"DSAC -25.31 needs at most {need[0]:.1f} steps in region 0 and OVDE_G -23.41 at "
+              f"most {need[1]:.1f}, each with the object on the goal and the fingertip on the "
+              "object from the first step; OVDE_Q -28.51 and DOAC -39.13 are below the "
+              "ceiling."]
     text = "\n".join(lines) + "\n"
     a.out.write_text(text)
     print(text)

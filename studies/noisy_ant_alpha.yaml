@@ -22,7 +22,7 @@ description: >-
   helps.
 preset: paper-noisy-mujoco
 algos: [ovde_g]
-envs: [ovde/NoisyAnt-v1]
+envs: [ovde/NoisyAnt-v0]
 seeds: 0-2
 grid:
   ovd.explore_step: [0.0005, 0.01, 0.25, 0.005, 0.001]

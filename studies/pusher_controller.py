@@ -1,21 +1,22 @@
 """A controller that knows the model, for Pusher: the check docs/envs.md's rule asks for.
 
-Work in progress (issue 21, eleventh session). The question it is for: under which reading of
+Issue 21 (eleventh and twelfth sessions). The question it is for: under which reading of
 the noise is Table 3's N-Pusher row (DSAC -25.31, OVDE_G -23.41) possible? It is MPPI (model
 predictive path integral control) with the true MuJoCo model as its model: at each step it
 samples ``K`` torque sequences of ``H`` steps around its previous plan, rolls each out on a copy
 of the simulator's state without noise, scores it by Pusher-v5's own reward (distance of object
 to goal, half the fingertip-to-object distance, 0.1 |torque|^2), and plays the first action of
-the exponentially weighted mean. Each episode reports the return under two readings of the
-noise: as the task charged it (the control cost of the perturbed action, our current reading)
-and with the control cost charged on the commanded action (reading (a) of docs/envs.md).
+the exponentially weighted mean. Each episode runs on ``ovde/NoisyPusher-v0`` and reports the return
+under two readings of the noise: as v0 charges it (the control cost of the perturbed action)
+and with the control cost charged on the commanded action (v1, docs/envs.md, "Who pays for
+the noise").
 
 Status (the defaults, seeds 0-2): noise-free it reached -60.99, -34.67 and -43.87; with the
 noise on, -110.07, -94.82 and -100.99 as charged and -62.88, -44.07 and -49.78 with the
 control cost on the commanded action. So the noise costs this planner 49-60 an episode as
 charged and 2-9 otherwise. Its noise-free level is short of Table 3's -25.31, so it does
-not yet say whether the row is possible under either reading; its settings need a search
-before its numbers can bound anything.
+not say whether the row is reached under v1 (that v0 cannot reach it is the ceiling in
+``studies/noise_ctrl_cost.py``).
 
     python studies/pusher_controller.py [--noisy] [--episodes 3] [--K 32] [--H 20]
 """

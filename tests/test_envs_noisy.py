@@ -237,6 +237,26 @@ def test_mujoco_pusher_charged_reading_charges_the_noise_as_control_cost() -> No
                                                                                   rel=0.05)
 
 
+@needs_mujoco
+def test_pusher_v0_ceiling() -> None:
+    # docs/envs.md, "Who pays for the noise": under v0 a region-1 step costs at least its
+    # charge + the 0.048 height offset between object and goal; a region-0 step adds the
+    # difference of the charges. The closed-form charges match the ones measured through the env
+    # (test above: 0.5195 and 0.1396). The fingertip starts at y = -0.6; the search finds an
+    # exit after 17 steps (the best constant torque needs 19), so no policy that needs as many
+    # exceeds -(18.76 + 17 * 0.38) = -25.22, below Table 3's OVDE_G -23.41.
+    b = study_script("noise_ctrl_cost").pusher_v0_ceiling()
+    assert b["charge0"] == pytest.approx(0.5195, abs=1e-4)
+    assert b["charge1"] == pytest.approx(0.1396, abs=1e-4)
+    assert b["height_offset"] == pytest.approx(0.048, abs=1e-6)
+    assert b["floor"] == pytest.approx(b["charge1"] + 0.048, abs=1e-6)
+    assert b["extra"] == pytest.approx(b["charge0"] - b["charge1"])
+    assert 0.0 <= b["y_exit"] < 0.05
+    assert b["n_exit"] == 17
+    assert b["ceiling"] == pytest.approx(-(100 * b["floor"] + 17 * b["extra"]))
+    assert -25.31 < b["ceiling"] < -23.41
+
+
 # Each v5 task's control cost weight on its own action units, and the factor from our [-1, 1]
 # action to them (Gymnasium's v5 defaults; Pusher's torques are [-2, 2]).
 _CTRL_WEIGHT = {"ovde/NoisyAnt-v1": (0.5, 1.0), "ovde/NoisyHalfCheetah-v1": (0.1, 1.0),
@@ -270,7 +290,12 @@ def test_mujoco_default_charges_control_cost_on_the_commanded_action(env_id: str
         extra = w * (float(np.sum((k * applied.astype(np.float64)) ** 2))
                      - float(np.sum((k * a.astype(np.float64)) ** 2)))
         assert i1["noise_ctrl_cost"] == pytest.approx(extra, rel=1e-4, abs=1e-9)
+        # to float32 rounding: the task computes its cost on float32 actions
         assert r1 == pytest.approx(float(r2) + extra, rel=1e-6, abs=1e-6)
+        if "reward_ctrl" in i2:  # the info terms follow the reward's reading
+            assert i1["reward_ctrl_applied"] == i2["reward_ctrl"]
+            assert i1["reward_ctrl"] == pytest.approx(-w * float(np.sum((k * a.astype(
+                np.float64)) ** 2)), rel=1e-5, abs=1e-7)
         gaps.append(abs(float(r1) - float(r2)))
         if t1 or t2:
             break

@@ -28,4 +28,4 @@ def test_sb3_sac_on_gridchaos() -> None:
 
 def test_sb3_sac_on_noisy_hopper() -> None:
     pytest.importorskip("mujoco")
-    _train("ovde/NoisyHopper-v0")
+    _train("ovde/NoisyHopper-v1")

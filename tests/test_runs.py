@@ -264,15 +264,15 @@ def test_cli_preset_then_flags_then_set():
     sub = parser.add_subparsers(dest="command")
     add_parser(sub)
     args = parser.parse_args(["train", "--preset", "paper-noisy-mujoco", "--env",
-                              "ovde/NoisyHopper-v0", "--seed", "3", "--set",
+                              "ovde/NoisyHopper-v1", "--seed", "3", "--set",
                               "env_kwargs.horizon=250", "--set", "steps_per_epoch=250"])
     cfg = build_config(args)
-    assert cfg.env_id == "ovde/NoisyHopper-v0" and cfg.seed == 3
+    assert cfg.env_id == "ovde/NoisyHopper-v1" and cfg.seed == 3
     assert cfg.env_kwargs == {"horizon": 250} and cfg.steps_per_epoch == 250
     assert cfg.buffer_size == 1_000_000
 
 
-@pytest.mark.parametrize("env_id", ["ovde/GridChaos-v0", "ovde/NoisyHopper-v0", "Pendulum-v1"])
+@pytest.mark.parametrize("env_id", ["ovde/GridChaos-v0", "ovde/NoisyHopper-v1", "Pendulum-v1"])
 def test_env_state_round_trip_continues_exactly(env_id):
     """A fresh env given another env's snapshot (its state, RNG and time-limit counter) steps
     exactly as the original does, through the truncation."""

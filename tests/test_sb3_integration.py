@@ -58,7 +58,7 @@ def _obs_batch(env_id: str, n: int = 6, seed: int = 0) -> np.ndarray:
 
 # -- training, save, load --------------------------------------------------------------------
 @pytest.mark.parametrize("env_id,explorer", [("ovde/GridChaos-v0", "ovd"),
-                                             ("ovde/NoisyHopper-v0", "ovd"),
+                                             ("ovde/NoisyHopper-v1", "ovd"),
                                              ("ovde/GridChaos-v0", "oac")])
 def test_learn_on_two_envs_then_save_load_predicts_the_same(env_id: str, explorer: str,
                                                             tmp_path: Path) -> None:

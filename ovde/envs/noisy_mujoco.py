@@ -78,8 +78,11 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
         charge_noise: False (default): the reward charges the task's control cost on the
             commanded action, so the noise reaches the return only through the transition;
             True: on the perturbed action, as the base task computes it. ``info``'s
-            ``noise_ctrl_cost`` is the control cost the noise adds (0 on calm steps), charged
-            or not.
+            ``noise_ctrl_cost`` is the perturbed action's control cost less the commanded
+            one's, charged or not: 0 on calm steps, and negative when the noise (or its
+            clipping) brings the action nearer 0. When not charged, ``info["reward_ctrl"]``
+            is the commanded action's term and ``info["reward_ctrl_applied"]`` the task's.
+            A ``gym.make`` keyword overrides the id's reading (the run's config records it).
         render_mode: passed to the base task.
         **base_kwargs: passed to ``gymnasium.make`` for the base task.
     """
@@ -170,6 +173,9 @@ class NoisyMujocoEnv(gym.Env[np.ndarray, np.ndarray]):
         info["noise_ctrl_cost"] = extra
         if not self.charge_noise:
             reward = float(reward) + extra
+            if "reward_ctrl" in info:  # the task's own term, so the info terms sum to reward
+                info["reward_ctrl_applied"] = info["reward_ctrl"]
+                info["reward_ctrl"] = float(info["reward_ctrl"]) + extra
         return obs, reward, terminated, truncated, info
 
     def _base_units(self, action: np.ndarray) -> np.ndarray:
