@@ -3,9 +3,9 @@ description: >-
   gains"): DSAC on Pusher with the noise switched off (ovde/NoisyPusher-v1 with env_kwargs
   noise_prob 0: the same wrapper, observation, horizon 100 and budget as
   studies/noisy_pusher.yaml, 10,000 warm-up steps then 1250 training epochs of 100 steps),
-  seeds 0-2. Why: on v1 the first DSAC run's evaluation return was about -41 over its epochs
-  700-1085, against Table 3's -25.31 for DSAC on N-Pusher at the same 1250 epochs, while v0's
-  was about -95. Two explanations predict different things. H_noise (the noise's effect on the
+  seeds 0-2. Why: on v1 the first DSAC run (seed 0) returned -41.12 over its last 100
+  epochs, against Table 3's -25.31 for DSAC on N-Pusher at the same 1250 epochs (on v0 it was
+  -95.02). Two explanations predict different things. H_noise (the noise's effect on the
   transitions, variance 0.5 of the half-range squared on half the steps over the whole task,
   which lies in region 0, is what keeps the return below Table 3's): the calm return is at or
   above -30 (within 5 of Table 3's -25.31) on every seed. H_learner (the budget, the learner

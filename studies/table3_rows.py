@@ -22,7 +22,8 @@ import csv
 import sys
 from pathlib import Path
 
-# Table 3 (Liu et al., AAAI 2024), noisy rows: (epochs, {algorithm: "mean ± std"}).
+# Table 3 (Liu et al., AAAI 2024), noisy rows: (epochs, {algorithm: "mean ± std"}), the same
+# for our v0 and v1 readings of the noise (docs/envs.md, "Who pays for the noise").
 TABLE3: dict[str, tuple[int, dict[str, str]]] = {
     "ovde/NoisyAnt-v0": (2500, {"sac": "261.5 ± 57.6", "dsac": "416.38 ± 42.16",
                                 "doac": "337.39 ± 11.96", "ovde_g": "492.54 ± 50.44",
@@ -37,6 +38,7 @@ TABLE3: dict[str, tuple[int, dict[str, str]]] = {
                                    "doac": "-39.13 ± 9.06", "ovde_g": "-23.41 ± 0.69",
                                    "ovde_q": "-28.51 ± 4.53"}),
 }
+TABLE3.update({k.replace("-v0", "-v1"): v for k, v in list(TABLE3.items())})  # both readings
 ORDER = ("sac", "dsac", "doac", "ovde_g", "ovde_q")
 SPREAD_LABEL = {"std": "std", "half-std": "half std", "pop-std": "pop. std", "sem": "sem"}
 OVDE = ("ovde_g", "ovde_q")
