@@ -11,7 +11,7 @@ description: >-
   above -30 (within 5 of Table 3's -25.31) on every seed. H_learner (the budget, the learner
   or the v5 task keep it low whatever the noise): the calm return is below -35 on every seed,
   near the noisy one. Between the two lines, or with seeds on both sides, the test does not
-  decide (this sentence amended at 23:20 of the twelfth session, before any calm run had
+  decide (this sentence amended at 23:14 of the twelfth session, before any calm run had
   finished: the first version covered only values between the lines). Under H_noise the
   paper's N-Pusher numbers need a milder noise than ours on Pusher (a reading to check against
   Table 3 with a controller); under H_learner the reading stands and the gap is the budget's,
