@@ -38,6 +38,7 @@ import gymnasium as gym
 import numpy as np
 
 import ovde.envs  # noqa: F401  (registers the ovde/ ids)
+from ovde.envs.noisy_mujoco import control_cost
 
 TASKS = ("ovde/NoisyAnt-v0", "ovde/NoisyHalfCheetah-v0", "ovde/NoisyHopper-v0",
          "ovde/NoisyPusher-v0")
@@ -75,9 +76,10 @@ def clipped_charge(var: float, prob: float, weight: float, scale: float, dims: i
 
 
 def pusher_exit_steps(seed: int = 0, pop: int = 64, elite: int = 8, iters: int = 20,
-                      rng_seed: int = 0) -> tuple[int, float]:
+                      rng_seed: int = 0) -> tuple[int, float, int]:
     """The fewest steps from reset after which Pusher's fingertip has y >= 0 (region 1) that a
-    search over open-loop torque sequences finds, and the fingertip's y then. First the best
+    search over open-loop torque sequences finds, the fingertip's y then, and the fewest steps
+    of the best constant torque, where the search starts. First the best
     of the 3^7 constant torques (each joint -2, 0 or 2); then, for k one step fewer each time,
     a cross-entropy search (``pop`` sequences of k torques in [-2, 2] a round, ``elite`` kept,
     ``iters`` rounds, starting from the last sequence that made it) maximises the fingertip's
@@ -115,6 +117,7 @@ def pusher_exit_steps(seed: int = 0, pop: int = 64, elite: int = 8, iters: int =
         y, k = reach(seq)
         if k < best_k:
             best_k, best_y, best_seq = k, y, seq
+    constant_k = best_k
     for k in range(best_k - 1, 0, -1):
         mean, std = best_seq[:k].copy(), np.full((k, m.nu), 1.0)
         found = None
@@ -131,7 +134,7 @@ def pusher_exit_steps(seed: int = 0, pop: int = 64, elite: int = 8, iters: int =
             break
         best_k, (best_y, best_seq) = k, found
     env.close()
-    return best_k, best_y
+    return best_k, best_y, constant_k
 
 
 def pusher_v0_ceiling(seed: int = 0) -> dict[str, float]:
@@ -147,10 +150,11 @@ def pusher_v0_ceiling(seed: int = 0) -> dict[str, float]:
     dz = abs(float(d.xpos[m.body("object").id][2] - d.xpos[m.body("goal").id][2]))
     floor = charge1 + u._reward_dist_weight * dz
     extra = charge0 - charge1
-    n_exit, y_exit = pusher_exit_steps(seed)
+    n_exit, y_exit, n_constant = pusher_exit_steps(seed)
     env.close()
     return {"charge0": charge0, "charge1": charge1, "height_offset": dz, "floor": floor,
             "extra": extra, "n_exit": float(n_exit), "y_exit": y_exit,
+            "n_exit_constant": float(n_constant),
             "ceiling": -(100.0 * floor + n_exit * extra)}
 
 
@@ -158,10 +162,7 @@ def _ctrl_cost_of(base: gym.Env, action: np.ndarray) -> float:
     """The base v5 task's own control cost of ``action`` (in the noisy task's [-1, 1] units;
     ``base`` is what the noise wraps: Pusher's ``RescaleAction`` to its [-2, 2] torques)."""
     torque = base.action(action) if isinstance(base, gym.ActionWrapper) else action
-    u = base.unwrapped
-    if hasattr(u, "control_cost"):  # Ant, HalfCheetah, Hopper
-        return float(u.control_cost(torque))
-    return -float(u._get_rew(torque)[1]["reward_ctrl"])  # Pusher
+    return control_cost(base.unwrapped, torque)
 
 
 def at_policy(run: Path, episodes: int) -> str:
@@ -236,7 +237,8 @@ def main(argv: list[str] | None = None) -> None:
               f"above): a step in region 1 costs at least {b['floor']:.4f} (its charge + the "
               f"object-goal height offset {b['height_offset']:.3f}); a step in region 0 adds "
               f"{b['extra']:.4f}. The fastest exit from region 0 found (reset seed 0; the best "
-              f"constant torque, then a cross-entropy search) takes {b['n_exit']:.0f} steps "
+              f"constant torque, {b['n_exit_constant']:.0f} steps, then a cross-entropy search) "
+              f"takes {b['n_exit']:.0f} steps "
               f"(fingertip y {b['y_exit']:.4f}). With that many steps in region 0 no policy's "
               f"expected return per episode exceeds {b['ceiling']:.2f}. Table 3's N-Pusher "
               f"DSAC -25.31 needs at most {need[0]:.1f} steps in region 0 and OVDE_G -23.41 at "

@@ -252,6 +252,7 @@ def test_pusher_v0_ceiling() -> None:
     assert b["floor"] == pytest.approx(b["charge1"] + 0.048, abs=1e-6)
     assert b["extra"] == pytest.approx(b["charge0"] - b["charge1"])
     assert 0.0 <= b["y_exit"] < 0.05
+    assert b["n_exit_constant"] == 19
     assert b["n_exit"] == 17
     assert b["ceiling"] == pytest.approx(-(100 * b["floor"] + 17 * b["extra"]))
     assert -25.31 < b["ceiling"] < -23.41
