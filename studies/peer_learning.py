@@ -120,11 +120,12 @@ def main(argv: list[str] | None = None) -> int:
         class Eval(BaseCallback):
             def _on_step(self) -> bool:
                 if self.num_timesteps % a.eval_every == 0:
-                    mean, std = evaluate_policy(self.model, eval_env, a.eval_episodes,
-                                                deterministic=True)
+                    out = evaluate_policy(self.model, eval_env, a.eval_episodes,
+                                          deterministic=True)
+                    mean, std = float(out[0]), float(out[1])  # type: ignore[arg-type]
                     row = {"env_steps": self.num_timesteps,
                            "wall_s": round(time.perf_counter() - start, 1),
-                           "eval_return_mean": float(mean), "eval_return_std": float(std)}
+                           "eval_return_mean": mean, "eval_return_std": std}
                     rows.append(row)
                     writer.writerow(row)
                     f.flush()
