@@ -1,7 +1,7 @@
 """A peer's learning level on one of our tasks: Stable-Baselines3 SAC (or sb3-contrib TQC).
 
-Our DSAC's level on N-Pusher, with the noise and without it, is about 15 below Table 3's
-(docs/reproduction.md, "N-Pusher's noise-off control"). That leaves two explanations that a
+Our DSAC's level on N-Pusher, with the noise and without it, is 11-16 below Table 3's noisy
+DSAC (docs/reproduction.md, "N-Pusher on v1, first runs"). That leaves two explanations that a
 run of a trusted peer, on the same env and at the same budget, tells apart: our learner (its
 code or the paper's hyperparameters as we set them) or the task and the budget (Pusher-v5 at
 135,000 steps). The peer runs at its library's defaults (networks 256x256, lr 3e-4, batch
@@ -81,6 +81,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error(f"--env-kwargs is not JSON: {e}")
     if not isinstance(a.env_kwargs, dict):
         p.error("--env-kwargs must be a JSON object")
+    if (a.steps // a.eval_every) * a.eval_every <= a.steps - a.window:
+        p.error("no evaluation would fall in the last --window env steps: "
+                "--window must be >= the distance from the last multiple of --eval-every "
+                "to --steps")
     if (a.out / "summary.json").exists():
         p.error(f"{a.out}/summary.json exists: this run is done (pick another --out)")
     return a
@@ -98,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         env = Monitor(gym.make(a.env, **a.env_kwargs))
         eval_env = Monitor(gym.make(a.env, **a.env_kwargs))
-    except (gym.error.Error, TypeError) as e:
+    except (gym.error.Error, TypeError, ValueError) as e:
         print(f"peer_learning: cannot make {a.env} with {a.env_kwargs}: {e}", file=sys.stderr)
         return 2
     eval_env.reset(seed=a.seed + 1000)
