@@ -166,7 +166,9 @@ def _ctrl_cost_of(base: gym.Env, action: np.ndarray) -> float:
 
 
 def at_policy(run: Path, episodes: int) -> str:
-    """The noise's share of a trained policy's control cost over its evaluation episodes."""
+    """The noise's share of a trained policy's control cost over its evaluation episodes: a
+    table row whose last cell is the noise's part per episode. The same episodes scored under
+    v1 return that much more (v1 sees the same states and charges the commanded action)."""
     from ovde.agent import load
 
     agent = load(run)
@@ -207,8 +209,16 @@ def main(argv: list[str] | None = None) -> None:
               "episode, perturbed actions (v0 charges it) | the same actions without the noise "
               "| the noise's part |")
         print("|---|---:|---:|---:|---:|---:|---:|")
+        parts: dict[str, list[float]] = {}
         for run in a.run:
-            print(at_policy(run, a.episodes), flush=True)
+            row = at_policy(run, a.episodes)
+            print(row, flush=True)
+            parts.setdefault(run.name.split("__")[0], []).append(float(row.split("|")[-2]))
+        if len(a.run) > 1:
+            print("\n| algorithm | runs | the noise's part per episode, mean over runs | min | max |")
+            print("|---|---:|---:|---:|---:|")
+            for algo, v in parts.items():
+                print(f"| {algo} | {len(v)} | {np.mean(v):.2f} | {min(v):.2f} | {max(v):.2f} |")
         return
     lines = [
         "The control cost our action noise charges (`studies/noise_ctrl_cost.py`): the base "
