@@ -95,6 +95,24 @@ def test_wrapper_seeding() -> None:
     assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
 
 
+@pytest.mark.parametrize("noise_prob", [0.0, 1.0])
+def test_wrapper_info_does_not_share_the_callers_action(noise_prob: float) -> None:
+    # A caller that reuses one action buffer (and keeps its infos, as a rollout buffer does)
+    # must not find its later actions in the earlier infos: gymnasium's data-reuse check.
+    from gymnasium.utils.passive_env_checker import data_shares_objects
+
+    env = _pendulum(noise_prob=noise_prob)
+    env.reset(seed=0)
+    action = np.array([0.5], np.float32)
+    first = env.step(action)[4]
+    second = env.step(action)[4]
+    assert first["applied_action"] is not action
+    assert not data_shares_objects(first, second)
+    action[0] = -1.0
+    if noise_prob == 0.0:
+        assert first["applied_action"][0] == np.float32(0.5)
+
+
 def test_wrapper_rejects_discrete_actions() -> None:
     with pytest.raises(TypeError):
         HeteroscedasticActionNoise(gym.make("CartPole-v1"))

@@ -129,7 +129,8 @@ class HeteroscedasticActionNoise(gym.Wrapper[Any, np.ndarray, Any, np.ndarray]):
                               self._high).astype(self._dtype)
         else:
             noise = np.zeros(self._shape)
-            applied = action
+            # A copy: the caller may reuse its action buffer, and info must not share it.
+            applied = np.array(action, copy=True)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         self._region = self.region_of(obs)
         info["action_noise"] = noise
