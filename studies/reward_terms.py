@@ -1,0 +1,99 @@
+"""Where a trained policy's return goes: the task's reward terms per episode.
+
+A MuJoCo v5 task reports its reward's terms in ``info`` (Pusher: ``reward_dist``, the object's
+distance to the goal; ``reward_near``, the fingertip's to the object; ``reward_ctrl``, the
+control cost; under our v1 noise ``reward_ctrl`` is the commanded action's). Summed over an
+episode they give the return, so a gap between two returns splits into the terms' gaps. This
+plays each run's deterministic policy (``tanh(mu_T)``, as the evaluation does) on its own
+env for ``--episodes`` episodes with reset seeds 1000, 1001, ... and prints, per run, the mean
+return and each ``reward_*`` term's mean sum per episode, then checks that the terms add up to
+the return (they do on every v5 task that reports all of its terms: the printed residual).
+``--zero-action`` adds a reference row per distinct env: the zero action on it with the same seeds
+(on Pusher with the noise off it leaves the object where it lies, so its ``reward_dist`` is
+what a policy that never pushes the object scores).
+
+    python studies/reward_terms.py RUN [RUN ...] [--episodes 20] [--zero-action]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def episode_terms(agent, env, seed: int) -> tuple[float, dict[str, float]]:  # type: ignore[no-untyped-def]
+    """One deterministic episode: its return and the sum of each ``reward_*`` info term
+    (``reward_ctrl_applied`` is left out: it is the task's own charge, not a term of v1's
+    reward)."""
+    obs, _ = env.reset(seed=seed)
+    done, ret = False, 0.0
+    terms: dict[str, float] = {}
+    while not done:
+        action, _ = agent.predict(obs, deterministic=True)
+        obs, r, terminated, truncated, info = env.step(action)
+        ret += float(r)
+        for k, v in info.items():
+            if k.startswith("reward_") and k != "reward_ctrl_applied":
+                terms[k] = terms.get(k, 0.0) + float(v)
+        done = terminated or truncated
+    return ret, terms
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", type=Path, nargs="+", help="finished run directories")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--zero-action", action="store_true",
+                   help="also a row per run for the zero action on its env and seeds")
+    a = p.parse_args(argv)
+    if a.episodes <= 0:
+        p.error("--episodes must be > 0")
+    for run in a.runs:
+        if not (run / "config.yaml").is_file():
+            p.error(f"{run} is not a run directory (no config.yaml)")
+    from ovde.agent import load
+
+    header_done = False
+    zero_done: set[str] = set()  # one zero-action row per distinct env
+    for run in a.runs:
+        agent = load(run)
+        env = agent.make_env(None)
+        players = [(run.name, agent)]
+        env_key = f"{env.spec.id if env.spec else ''} {env.spec.kwargs if env.spec else ''}"
+        if a.zero_action and env_key not in zero_done:
+            zero_done.add(env_key)
+            players.append((f"zero action on {run.name}'s env", ZeroAction(env)))
+        for name, player in players:
+            rets, sums = [], []
+            for ep in range(a.episodes):
+                ret, terms = episode_terms(player, env, 1000 + ep)
+                rets.append(ret)
+                sums.append(terms)
+            keys = sorted(sums[0])
+            if not header_done:
+                print("| run | episodes | mean return | " + " | ".join(keys) + " | residual |")
+                print("|---|---:|---:|" + "---:|" * (len(keys) + 1))
+                header_done = True
+            means = [float(np.mean([s[k] for s in sums])) for k in keys]
+            resid = float(np.mean(rets)) - sum(means)
+            print(f"| {name} | {a.episodes} | {np.mean(rets):.2f} | "
+                  + " | ".join(f"{m:.2f}" for m in means) + f" | {resid:.1e} |", flush=True)
+        env.close()
+    return 0
+
+
+class ZeroAction:
+    """Plays the zero action, with an agent's ``predict`` signature."""
+
+    def __init__(self, env) -> None:  # type: ignore[no-untyped-def]
+        self.zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+
+    def predict(self, obs, deterministic: bool = True):  # type: ignore[no-untyped-def]
+        return self.zero, None
+
+
+if __name__ == "__main__":
+    sys.exit(main())
