@@ -12,7 +12,13 @@ the return (they do on every v5 task that reports all of its terms: the printed 
 (on Pusher with the noise off it leaves the object where it lies, so its ``reward_dist`` is
 what a policy that never pushes the object scores).
 
+``--pusher-static N`` prints what a Pusher policy that never moves the object scores in
+``reward_dist`` alone, in expectation over the task's resets: -100 times the mean reset
+distance from the object to the goal, over N resets (with its standard error). Every other
+term is <= 0, so no such policy's expected return is above it.
+
     python studies/reward_terms.py RUN [RUN ...] [--episodes 20] [--zero-action]
+    python studies/reward_terms.py --pusher-static 5000
 """
 
 from __future__ import annotations
@@ -42,15 +48,42 @@ def episode_terms(agent, env, seed: int) -> tuple[float, dict[str, float]]:  # t
     return ret, terms
 
 
+def pusher_static_dist(n: int) -> tuple[float, float]:
+    """-100 x the object's reset distance to the goal on Pusher-v5 (our v1 env, noise off),
+    mean and standard error over resets with seeds 0 .. n-1."""
+    import gymnasium as gym
+
+    import ovde.envs  # noqa: F401  (registers the ovde/ ids)
+
+    env = gym.make("ovde/NoisyPusher-v1", noise_prob=0.0, disable_env_checker=True)
+    u = env.unwrapped.noise.env.unwrapped
+    obj, goal = u.model.body("object").id, u.model.body("goal").id
+    d = []
+    for seed in range(n):
+        env.reset(seed=seed)
+        d.append(-100.0 * float(np.linalg.norm(u.data.xpos[obj] - u.data.xpos[goal])))
+    env.close()
+    return float(np.mean(d)), float(np.std(d, ddof=1) / np.sqrt(n))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("runs", type=Path, nargs="+", help="finished run directories")
+    p.add_argument("runs", type=Path, nargs="*", help="finished run directories")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--zero-action", action="store_true",
                    help="also a row per run for the zero action on its env and seeds")
+    p.add_argument("--pusher-static", type=int, default=0, metavar="N",
+                   help="print Pusher's reward_dist for a static object over N resets")
     a = p.parse_args(argv)
     if a.episodes <= 0:
         p.error("--episodes must be > 0")
+    if a.pusher_static < 0 or (a.pusher_static == 0 and not a.runs):
+        p.error("give run directories, or --pusher-static N with N > 0")
+    if a.pusher_static:
+        mean, se = pusher_static_dist(a.pusher_static)
+        print(f"Pusher-v5, the object left where it lies: reward_dist per 100-step episode "
+              f"{mean:.2f} +- {se:.2f} (standard error; {a.pusher_static} resets, seeds 0-"
+              f"{a.pusher_static - 1})")
     for run in a.runs:
         if not (run / "config.yaml").is_file():
             p.error(f"{run} is not a run directory (no config.yaml)")

@@ -32,3 +32,12 @@ def test_a_path_that_is_not_a_run_is_a_usage_error(tmp_path, capsys):
         mod.main([str(tmp_path)])
     assert e.value.code == 2
     assert "is not a run directory" in capsys.readouterr().err
+
+
+def test_pusher_static_distance_is_the_zero_actions_distance_term():
+    mod = study_script("reward_terms")
+    env = gym.make("ovde/NoisyPusher-v1", noise_prob=0.0)
+    zero = [mod.episode_terms(mod.ZeroAction(env), env, s)[1]["reward_dist"] for s in (0, 1)]
+    mean, se = mod.pusher_static_dist(2)
+    assert mean == pytest.approx(np.mean(zero), rel=1e-6)
+    assert se == pytest.approx(abs(zero[0] - zero[1]) / 2, rel=1e-6)  # n = 2: |a - b| / 2
