@@ -13,7 +13,9 @@ Every ``--eval-every`` env steps it plays ``--eval-episodes`` deterministic epis
 (SB3's ``evaluate_policy``) on a second env seeded ``seed + 1000`` once, and appends a row to
 ``OUT/metrics.csv`` as it goes. At the end ``OUT/summary.json`` holds the mean evaluation
 return of the evaluations in the last ``--window`` env steps (10,000: the env steps of our
-runs' last 100 epochs, Table 3's metric at 1250 training epochs) and the run's settings.
+runs' last 100 epochs, Table 3's metric at 1250 training epochs) and the run's settings;
+``--save-model`` also keeps the final model, ``OUT/model.zip``, which
+``studies/reward_terms.py OUT`` plays like a run of ours.
 
     python studies/peer_learning.py --env ovde/NoisyPusher-v1 --env-kwargs '{"noise_prob": 0.0}' \\
         --steps 135000 --learning-starts 10000 --seed 0 --out studies/pusher_peer/sac_calm_s0
@@ -69,6 +71,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--save-model", action="store_true",
+                   help="save the final model as OUT/model.zip (for studies/reward_terms.py; "
+                        "git ignores it)")
     a = p.parse_args(argv)
     for name in ("steps", "eval_every", "eval_episodes", "window", "threads"):
         if getattr(a, name) <= 0:
@@ -152,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
                      "gymnasium": gym.__version__, "python": platform.python_version()},
         "commit": _commit(),
     }
+    if a.save_model:
+        model.save(a.out / "model.zip")
     (a.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
     return 0

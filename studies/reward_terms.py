@@ -18,6 +18,7 @@ distance from the object to the goal, over N resets (with its standard error). E
 term is <= 0, so no such policy's expected return is above it.
 
     python studies/reward_terms.py RUN [RUN ...] [--episodes 20] [--zero-action]
+    (a RUN may also be the output of studies/peer_learning.py --save-model)
     python studies/reward_terms.py --pusher-static 5000
 """
 
@@ -85,15 +86,14 @@ def main(argv: list[str] | None = None) -> int:
               f"{mean:.2f} +- {se:.2f} (standard error; {a.pusher_static} resets, seeds 0-"
               f"{a.pusher_static - 1})")
     for run in a.runs:
-        if not (run / "config.yaml").is_file():
-            p.error(f"{run} is not a run directory (no config.yaml)")
-    from ovde.agent import load
+        if not (run / "config.yaml").is_file() and not (run / "model.zip").is_file():
+            p.error(f"{run} is not a run directory (no config.yaml) or a peer's output "
+                    "(no model.zip: studies/peer_learning.py --save-model)")
 
     header_done = False
     zero_done: set[str] = set()  # one zero-action row per distinct env
     for run in a.runs:
-        agent = load(run)
-        env = agent.make_env(None)
+        agent, env = load_player(run)
         players = [(run.name, agent)]
         env_key = f"{env.spec.id if env.spec else ''} {env.spec.kwargs if env.spec else ''}"
         if a.zero_action and env_key not in zero_done:
@@ -116,6 +116,30 @@ def main(argv: list[str] | None = None) -> int:
                   + " | ".join(f"{m:.2f}" for m in means) + f" | {resid:.1e} |", flush=True)
         env.close()
     return 0
+
+
+def load_player(run: Path):  # type: ignore[no-untyped-def]
+    """A run of ours (``ovde.agent.load``) or a peer's output of
+    ``studies/peer_learning.py --save-model`` (its ``model.zip`` and ``summary.json``), with
+    the env it trained on; both have ``predict(obs, deterministic=True)``."""
+    if (run / "config.yaml").is_file():
+        from ovde.agent import load
+
+        agent = load(run)
+        return agent, agent.make_env(None)
+    import json
+
+    import gymnasium as gym
+
+    import ovde.envs  # noqa: F401  (registers the ovde/ ids)
+
+    summary = json.loads((run / "summary.json").read_text())
+    if summary["algo"] == "tqc":
+        from sb3_contrib import TQC as Peer
+    else:
+        from stable_baselines3 import SAC as Peer
+    return Peer.load(run / "model.zip", device="cpu"), gym.make(summary["env"],
+                                                                 **summary["env_kwargs"])
 
 
 class ZeroAction:

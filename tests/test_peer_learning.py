@@ -68,3 +68,20 @@ def test_an_env_that_cannot_be_made_is_one_line(tmp_path, capsys):
                      "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("peer_learning: cannot make")
+
+
+def test_a_saved_peer_is_played_by_reward_terms(tmp_path, capsys):
+    mod = study_script("peer_learning")
+    out = tmp_path / "peer"
+    assert mod.main(["--env", "ovde/NoisyPusher-v1", "--env-kwargs", '{"noise_prob": 0.0}',
+                     "--steps", "300", "--learning-starts", "100", "--eval-every", "100",
+                     "--eval-episodes", "1", "--window", "100", "--save-model",
+                     "--out", str(out)]) == 0
+    assert (out / "model.zip").is_file()
+    capsys.readouterr()
+    terms = study_script("reward_terms")
+    assert terms.main([str(out), "--episodes", "1"]) == 0
+    row = capsys.readouterr().out.strip().splitlines()[-1].split("|")
+    # The row's return is the sum of its three terms (the residual column is ~0).
+    ret, ctrl, dist, near = (float(c) for c in row[3:7])
+    assert ret == pytest.approx(ctrl + dist + near, abs=0.02)
