@@ -83,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.pusher_static:
         mean, se = pusher_static_dist(a.pusher_static)
         print(f"Pusher-v5, the object left where it lies: reward_dist per 100-step episode "
-              f"{mean:.2f} +- {se:.2f} (standard error; {a.pusher_static} resets, seeds 0-"
+              f"{mean:.3f} +- {se:.3f} (standard error; one episode's std "
+              f"{se * np.sqrt(a.pusher_static):.2f}; {a.pusher_static} resets, seeds 0-"
               f"{a.pusher_static - 1})")
     for run in a.runs:
         if not (run / "config.yaml").is_file() and not (run / "model.zip").is_file():
