@@ -165,10 +165,10 @@ def _ctrl_cost_of(base: gym.Env, action: np.ndarray) -> float:
     return control_cost(base.unwrapped, torque)
 
 
-def at_policy(run: Path, episodes: int) -> str:
+def at_policy(run: Path, episodes: int) -> tuple[str, float]:
     """The noise's share of a trained policy's control cost over its evaluation episodes: a
-    table row whose last cell is the noise's part per episode. The same episodes scored under
-    v1 return that much more (v1 sees the same states and charges the commanded action)."""
+    table row, and its last cell unrounded (the noise's part per episode). The same episodes
+    scored under v1 return that much more (v1 sees the same states and charges the commanded action)."""
     from ovde.agent import load
 
     agent = load(run)
@@ -192,8 +192,9 @@ def at_policy(run: Path, episodes: int) -> str:
             done = terminated or truncated
         returns.append(ret)
     e = float(episodes)
+    part = (charged - clean) / e
     return (f"| {run.name} | {episodes} | {np.mean(returns):.2f} | {region0 / steps:.3f} | "
-            f"{charged / e:.2f} | {clean / e:.2f} | {(charged - clean) / e:.2f} |")
+            f"{charged / e:.2f} | {clean / e:.2f} | {part:.2f} |"), part
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -211,11 +212,12 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---:|---:|---:|---:|---:|---:|")
         parts: dict[str, list[float]] = {}
         for run in a.run:
-            row = at_policy(run, a.episodes)
+            row, part = at_policy(run, a.episodes)
             print(row, flush=True)
-            parts.setdefault(run.name.split("__")[0], []).append(float(row.split("|")[-2]))
+            parts.setdefault(run.name.split("__")[0], []).append(part)
         if len(a.run) > 1:
-            print("\n| algorithm | runs | the noise's part per episode, mean over runs | min | max |")
+            print("\n| algorithm | runs | the noise's part per episode, mean over runs | min "
+                  "| max |")
             print("|---|---:|---:|---:|---:|")
             for algo, v in parts.items():
                 print(f"| {algo} | {len(v)} | {np.mean(v):.2f} | {min(v):.2f} | {max(v):.2f} |")

@@ -19,7 +19,7 @@ term is <= 0, so no such policy's expected return is above it.
 
     python studies/reward_terms.py RUN [RUN ...] [--episodes 20] [--zero-action]
     (a RUN may also be the output of studies/peer_learning.py --save-model)
-    python studies/reward_terms.py --pusher-static 5000
+    python studies/reward_terms.py --pusher-static 100000
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("runs", type=Path, nargs="*", help="finished run directories")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--zero-action", action="store_true",
-                   help="also a row per run for the zero action on its env and seeds")
+                   help="also a row for the zero action on each distinct env, same seeds")
     p.add_argument("--pusher-static", type=int, default=0, metavar="N",
                    help="print Pusher's reward_dist for a static object over N resets")
     a = p.parse_args(argv)
