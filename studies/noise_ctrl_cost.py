@@ -168,7 +168,8 @@ def _ctrl_cost_of(base: gym.Env, action: np.ndarray) -> float:
 def at_policy(run: Path, episodes: int) -> tuple[str, float]:
     """The noise's share of a trained policy's control cost over its evaluation episodes: a
     table row, and its last cell unrounded (the noise's part per episode). The same episodes
-    scored under v1 return that much more (v1 sees the same states and charges the commanded action)."""
+    scored under v1 return that much more (v1 sees the same states and charges the commanded
+    action)."""
     from ovde.agent import load
 
     agent = load(run)
